@@ -1,0 +1,96 @@
+//! Environments: the `Env` trait the agent learns against, the MuJoCo grasp env, and
+//! stepping several envs at once.
+use crate::layout::Layout;
+
+pub mod toy;
+
+/// What one env step produced.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepOutcome {
+    pub reward: f32,
+    /// The episode ended because the goal was reached: the target does NOT bootstrap.
+    pub terminated: bool,
+    /// The episode ended because of the step limit (or an unstable simulation): the
+    /// target still bootstraps from the next state.
+    pub truncated: bool,
+    /// The goal was reached (the episode's success flag).
+    pub success: bool,
+    /// The simulation went unstable during this step (MuJoCo warned, e.g. bad qacc).
+    /// The episode is truncated; such a transition should not be learned from.
+    pub unstable: bool,
+}
+
+impl StepOutcome {
+    pub fn done(&self) -> bool {
+        self.terminated || self.truncated
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    #[error("simulation error: {0}")]
+    Sim(#[from] crate::mujoco::MjError),
+    #[error("{0}")]
+    Other(String),
+}
+
+/// An episodic environment with a named observation/action `Layout`.
+///
+/// Each env owns its RNG (seeded with `seed`), so a set of envs is reproducible.
+pub trait Env: Send {
+    fn layout(&self) -> &Layout;
+    /// Reseed the env's own RNG (object/start-height draws etc.).
+    fn seed(&mut self, seed: u64);
+    /// Start a new episode; writes the first observation into `obs`
+    /// (`obs.len() == layout().n_inputs()`).
+    fn reset(&mut self, obs: &mut [f32]) -> Result<(), EnvError>;
+    /// Apply `actions` — indices into `layout().outputs`: exactly one in single-action mode,
+    /// one per actuator group in simultaneous mode — and write the next observation.
+    fn step(&mut self, actions: &[usize], obs: &mut [f32]) -> Result<StepOutcome, EnvError>;
+}
+
+/// Step several envs, on threads when there are at least two.
+/// `obs` is `envs.len() * n_inputs` long, row `i` is env `i`'s observation.
+pub fn step_all<E: Env>(
+    envs: &mut [E],
+    actions: &[Vec<usize>],
+    obs: &mut [f32],
+    threads: usize,
+) -> Vec<Result<StepOutcome, EnvError>> {
+    assert_eq!(envs.len(), actions.len());
+    let k = envs.len();
+    if k == 0 {
+        return Vec::new();
+    }
+    let n_in = obs.len() / k;
+    if threads <= 1 || k == 1 {
+        return envs
+            .iter_mut()
+            .zip(actions)
+            .zip(obs.chunks_mut(n_in))
+            .map(|((e, a), o)| e.step(a, o))
+            .collect();
+    }
+    let per = k.div_ceil(threads);
+    let mut results: Vec<Result<StepOutcome, EnvError>> = Vec::with_capacity(k);
+    std::thread::scope(|s| {
+        let handles: Vec<_> = envs
+            .chunks_mut(per)
+            .zip(actions.chunks(per))
+            .zip(obs.chunks_mut(per * n_in))
+            .map(|((es, acts), os)| {
+                s.spawn(move || {
+                    es.iter_mut()
+                        .zip(acts)
+                        .zip(os.chunks_mut(n_in))
+                        .map(|((e, a), o)| e.step(a, o))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        for h in handles {
+            results.extend(h.join().expect("env thread panicked"));
+        }
+    });
+    results
+}

@@ -1,0 +1,1 @@
+//! Toy envs for learning tests (being written).

@@ -1,0 +1,1 @@
+//! Hand descriptions (being written).
