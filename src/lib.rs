@@ -2,12 +2,14 @@
 //! with curricula as a YAML DAG of stages and network surgery as a first-class stage.
 //!
 //! Module map: see ../shared/DESIGN.md and docs/architecture.md.
-#![forbid(unsafe_op_in_unsafe_fn)]
+// `unsafe` is denied everywhere but in src/mujoco/ (the FFI).
+#![deny(unsafe_code)]
 
 pub mod agent;
 pub mod env;
 pub mod hand;
 pub mod layout;
+#[allow(unsafe_code)]
 pub mod mujoco;
 pub mod nn;
 pub mod replay;

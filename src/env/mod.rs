@@ -2,7 +2,12 @@
 //! stepping several envs at once.
 use crate::layout::Layout;
 
+pub mod grasp;
+pub mod task;
 pub mod toy;
+
+pub use grasp::GraspEnv;
+pub use task::Task;
 
 /// What one env step produced.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -47,6 +52,10 @@ pub trait Env: Send {
     /// Apply `actions` — indices into `layout().outputs`: exactly one in single-action mode,
     /// one per actuator group in simultaneous mode — and write the next observation.
     fn step(&mut self, actions: &[usize], obs: &mut [f32]) -> Result<StepOutcome, EnvError>;
+    /// A label for the current episode's variant (e.g. the object), for per-variant stats.
+    fn episode_label(&self) -> Option<String> {
+        None
+    }
 }
 
 /// Step several envs, on threads when there are at least two.

@@ -1,8 +1,117 @@
-//! MuJoCo 2.2.2 through our own FFI: the only place in the crate with `unsafe`.
-//! (being written)
+//! MuJoCo 2.2.2 through our own FFI: the ONLY place in the crate with `unsafe`.
+//!
+//! - `ffi.rs`: bindgen output for Debian's 2.2.2 headers (generated, never edited).
+//! - `shim.c` (compiled by build.rs): wrappers that catch MuJoCo's fatal errors
+//!   (`mju_error`) with setjmp/longjmp inside C, so an error becomes an `Err` here and
+//!   never waits for Enter, exits, or unwinds through Rust frames.
+//! - `model.rs`: `Model` owns one `*mut mjModel`; `data.rs`: `Data` owns one `*mut mjData`
+//!   and holds an `Arc<Model>`, so the model always outlives its data.
+//!
+//! # Threads
+//! `Model` is `Send + Sync`: after loading it is only read (every MuJoCo function that
+//! steps takes `const mjModel*`); the few setters here take `&mut self`, so Rust's borrow
+//! rules forbid mutation while another thread reads. `Data` is `Send` but not `Sync`: one
+//! `Data` per env, moved to a worker thread as a whole. The fatal-error jump target is
+//! thread-local in the shim, so envs may step concurrently on different threads.
 
-#[derive(Debug, thiserror::Error)]
+mod data;
+#[allow(clippy::all, unused)]
+mod ffi;
+mod model;
+
+pub use data::{Data, StepReport};
+pub use model::{GeomShape, Model, ObjKind};
+
+use std::ffi::{c_char, c_int, CStr};
+use std::sync::OnceLock;
+
+/// Errors from MuJoCo or from our checks around it.
+#[derive(Debug, Clone, thiserror::Error, PartialEq)]
 pub enum MjError {
-    #[error("MuJoCo: {0}")]
+    #[error("MuJoCo library version {linked} does not match the headers the bindings came from ({headers}); install libmujoco-dev 2.2.2")]
+    VersionMismatch { linked: i32, headers: i32 },
+    #[error("model file {path} not found")]
+    MissingFile { path: String },
+    #[error("could not load model {source_name}: {message}")]
+    Load {
+        source_name: String,
+        message: String,
+    },
+    #[error("no {kind} named `{name}` in the model")]
+    UnknownName { kind: ObjKind, name: String },
+    #[error("{kind} id {id} out of range (model has {count})")]
+    BadId {
+        kind: ObjKind,
+        id: usize,
+        count: usize,
+    },
+    #[error("control for actuator `{actuator}` is not finite ({value})")]
+    BadControl { actuator: String, value: f64 },
+    #[error("MuJoCo fatal error: {0}")]
     Fatal(String),
+    #[error("simulation data is unusable after an earlier fatal error; reset it first")]
+    Poisoned,
+}
+
+// The shim's functions (src/mujoco/shim.c). Declared by hand: they are ours, not MuJoCo's.
+extern "C" {
+    fn cur_install_handlers();
+    fn cur_last_error() -> *const c_char;
+    fn cur_last_warning() -> *const c_char;
+    fn cur_step_n(m: *const ffi::mjModel, d: *mut ffi::mjData, n: c_int) -> c_int;
+    fn cur_forward(m: *const ffi::mjModel, d: *mut ffi::mjData) -> c_int;
+    fn cur_reset(m: *const ffi::mjModel, d: *mut ffi::mjData) -> c_int;
+    fn cur_make_data(m: *const ffi::mjModel, out: *mut *mut ffi::mjData) -> c_int;
+    fn cur_load_xml(
+        filename: *const c_char,
+        vfs: *const ffi::mjVFS,
+        error: *mut c_char,
+        error_sz: c_int,
+        out: *mut *mut ffi::mjModel,
+    ) -> c_int;
+    fn cur_copy_model(m: *const ffi::mjModel, out: *mut *mut ffi::mjModel) -> c_int;
+}
+
+/// Install our error/warning handlers and check the linked library's version, once.
+/// Every model load goes through here.
+pub fn init() -> Result<(), MjError> {
+    static INIT: OnceLock<Result<(), MjError>> = OnceLock::new();
+    INIT.get_or_init(|| {
+        // SAFETY: installs two function pointers in MuJoCo's globals; called once, before
+        // any other MuJoCo call of ours (OnceLock), and the handlers live for the program.
+        unsafe { cur_install_handlers() };
+        // SAFETY: mj_version takes no arguments and reads a constant.
+        let linked = unsafe { ffi::mj_version() };
+        let headers = ffi::mjVERSION_HEADER as i32;
+        if linked != headers {
+            return Err(MjError::VersionMismatch { linked, headers });
+        }
+        Ok(())
+    })
+    .clone()
+}
+
+/// The version string of the linked library, e.g. "2.2.2".
+pub fn version_string() -> String {
+    // SAFETY: returns a pointer to a static NUL-terminated string inside the library.
+    unsafe { CStr::from_ptr(ffi::mj_versionString()) }
+        .to_string_lossy()
+        .into_owned()
+}
+
+fn last_error() -> String {
+    // SAFETY: the shim returns a pointer to its thread-local, NUL-terminated buffer.
+    unsafe { CStr::from_ptr(cur_last_error()) }
+        .to_string_lossy()
+        .trim()
+        .to_string()
+}
+
+/// The last warning MuJoCo raised through our handler on this thread.
+pub fn last_warning() -> String {
+    // SAFETY: as in `last_error`.
+    unsafe { CStr::from_ptr(cur_last_warning()) }
+        .to_string_lossy()
+        .trim()
+        .to_string()
 }

@@ -1,0 +1,191 @@
+<!-- The MPL (Modular Prosthetic Limb) hand rebuilt from primitives (capsules, boxes), with
+     the study's joint names, ranges, 13 position servos (gain 10), couplings and 19 touch
+     sensors, plus x/y/z arm slides (arm_z qpos = wrist height - 0.04 m). Frame: with all
+     joints at 0 the fingers point down (-z) and the palm faces +x; finger flexion moves
+     fingertips toward +x, thumb flexion moves the thumb tip down and toward the index.
+     Dimensions are close to an adult hand (palm 8 x 9 cm, index 9 cm).
+     Table top at z = 0; the object rests on it at the origin, between thumb and index. -->
+<mujoco model="mpl_hand">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="0.002" integrator="implicit"/>
+  <size nconmax="300" njmax="1000"/>
+
+  <default>
+    <joint armature="0.01" damping="0.2"/>
+    <geom friction="1 0.01 0.0001" condim="4" solref="0.004 1" density="1000" rgba="0.75 0.75 0.78 1"/>
+    <site type="box" rgba="1 0.2 0.2 0.25"/>
+    <position kp="10"/>
+    <default class="flex">
+      <joint axis="0 -1 0"/>
+    </default>
+    <default class="thumb">
+      <joint axis="0 1 0"/>
+    </default>
+    <default class="wrist">
+      <joint damping="0.4"/>
+    </default>
+  </default>
+
+  <worldbody>
+    <light pos="0 0 1.5" dir="0 0 -1"/>
+    <geom name="table" type="box" size="0.5 0.5 0.02" pos="0 0 -0.02" rgba="0.55 0.4 0.3 1"/>
+
+    <body name="arm" pos="-0.045 -0.03 0">
+      <joint name="arm_x" type="slide" axis="1 0 0" range="-0.2 0.2" damping="20"/>
+      <joint name="arm_y" type="slide" axis="0 1 0" range="-0.2 0.2" damping="20"/>
+      <joint name="arm_z" type="slide" axis="0 0 1" range="0.05 0.5" damping="20"/>
+      <geom name="forearm" type="capsule" fromto="0 0 0.06 0 0 0.3" size="0.02" mass="0.2" contype="0" conaffinity="0"/>
+      <body name="palm" pos="0 0 0.04">
+        <joint name="wrist_PRO" class="wrist" axis="0 0 1" range="-1.57 1.57"/>
+        <joint name="wrist_UDEV" class="wrist" axis="1 0 0" range="-0.261 0.785"/>
+        <joint name="wrist_FLEX" class="wrist" axis="0 -1 0" range="-1.04 1.04"/>
+        <geom name="palm" type="box" pos="0 0 -0.05" size="0.012 0.042 0.046" mass="0.1"/>
+        <geom name="thenar" type="capsule" fromto="0.012 0.028 -0.03 0.024 0.03 -0.05" size="0.011" mass="0.02"/>
+        <site name="S_palm_thumb" pos="0.016 0.02 -0.045" size="0.006 0.02 0.03"/>
+        <site name="S_palm_pinky" pos="0.016 -0.022 -0.06" size="0.006 0.02 0.03"/>
+        <site name="S_palm_side" pos="0 0.045 -0.05" size="0.013 0.006 0.045"/>
+        <site name="S_palm_back" pos="-0.016 0 -0.05" size="0.006 0.042 0.046"/>
+        <body name="thumb_metacarpal" pos="0.03 0.03 -0.05">
+          <joint name="thumb_ABD" class="thumb" range="0 2.07"/>
+          <geom name="thumb_metacarpal" type="capsule" fromto="0 0 0 0.04 0 0" size="0.011"/>
+          <body name="thumb_proximal" pos="0.04 0 0">
+            <joint name="thumb_MCP" class="thumb" range="0 1.03"/>
+            <geom name="thumb_proximal" type="capsule" fromto="0 0 0 0.032 0 0" size="0.0105"/>
+            <site name="S_thumb_proximal" pos="0.016 0 -0.005" size="0.016 0.0115 0.0065"/>
+            <body name="thumb_medial" pos="0.032 0 0">
+              <joint name="thumb_PIP" class="thumb" range="0 1.03"/>
+              <geom name="thumb_medial" type="capsule" fromto="0 0 0 0.025 0 0" size="0.01"/>
+              <site name="S_thumb_medial" pos="0.0125 0 -0.005" size="0.0125 0.011 0.0065"/>
+              <body name="thumb_distal" pos="0.025 0 0">
+                <joint name="thumb_DIP" class="thumb" range="-0.819 1.28"/>
+                <geom name="thumb_distal" type="capsule" fromto="0 0 0 0.022 0 0" size="0.0095"/>
+                <site name="S_thumb_distal" pos="0.0155 0 -0.004" size="0.0165 0.011 0.0075"/>
+              </body>
+            </body>
+          </body>
+        </body>
+        <body name="index_proximal" pos="0 0.03 -0.097">
+          <joint name="index_ABD" axis="1 0 0" range="0 0.345"/>
+          <joint name="index_MCP" class="flex" range="-0.785 1.57"/>
+          <geom name="index_proximal" type="capsule" fromto="0 0 0 0 0 -0.045" size="0.0095"/>
+          <site name="S_index_proximal" pos="0.005 0 -0.0225" size="0.0065 0.0105 0.0225"/>
+          <body name="index_medial" pos="0 0 -0.045">
+            <joint name="index_PIP" class="flex" range="0 1.72"/>
+            <geom name="index_medial" type="capsule" fromto="0 0 0 0 0 -0.025" size="0.009"/>
+            <site name="S_index_medial" pos="0.005 0 -0.0125" size="0.0065 0.0100 0.0125"/>
+            <body name="index_distal" pos="0 0 -0.025">
+              <joint name="index_DIP" class="flex" range="0 1.38"/>
+              <geom name="index_distal" type="capsule" fromto="0 0 0 0 0 -0.02" size="0.0085"/>
+              <site name="S_index_distal" pos="0.004 0 -0.0152" size="0.0075 0.0100 0.0152"/>
+            </body>
+          </body>
+        </body>
+        <body name="middle_proximal" pos="0 0.01 -0.097">
+          <joint name="middle_MCP" class="flex" range="-0.785 1.57"/>
+          <geom name="middle_proximal" type="capsule" fromto="0 0 0 0 0 -0.048" size="0.0095"/>
+          <site name="S_middle_proximal" pos="0.005 0 -0.0240" size="0.0065 0.0105 0.0240"/>
+          <body name="middle_medial" pos="0 0 -0.048">
+            <joint name="middle_PIP" class="flex" range="0 1.73"/>
+            <geom name="middle_medial" type="capsule" fromto="0 0 0 0 0 -0.028" size="0.009"/>
+            <site name="S_middle_medial" pos="0.005 0 -0.0140" size="0.0065 0.0100 0.0140"/>
+            <body name="middle_distal" pos="0 0 -0.028">
+              <joint name="middle_DIP" class="flex" range="0 1.38"/>
+              <geom name="middle_distal" type="capsule" fromto="0 0 0 0 0 -0.021" size="0.0085"/>
+              <site name="S_middle_distal" pos="0.004 0 -0.0158" size="0.0075 0.0100 0.0158"/>
+            </body>
+          </body>
+        </body>
+        <body name="ring_proximal" pos="0 -0.01 -0.097">
+          <joint name="ring_ABD" axis="-1 0 0" range="0 0.345"/>
+          <joint name="ring_MCP" class="flex" range="-0.785 1.57"/>
+          <geom name="ring_proximal" type="capsule" fromto="0 0 0 0 0 -0.045" size="0.009"/>
+          <site name="S_ring_proximal" pos="0.005 0 -0.0225" size="0.0065 0.0100 0.0225"/>
+          <body name="ring_medial" pos="0 0 -0.045">
+            <joint name="ring_PIP" class="flex" range="0 1.72"/>
+            <geom name="ring_medial" type="capsule" fromto="0 0 0 0 0 -0.026" size="0.0085"/>
+            <site name="S_ring_medial" pos="0.005 0 -0.0130" size="0.0065 0.0095 0.0130"/>
+            <body name="ring_distal" pos="0 0 -0.026">
+              <joint name="ring_DIP" class="flex" range="0 1.38"/>
+              <geom name="ring_distal" type="capsule" fromto="0 0 0 0 0 -0.02" size="0.008"/>
+              <site name="S_ring_distal" pos="0.004 0 -0.0150" size="0.0075 0.0095 0.0150"/>
+            </body>
+          </body>
+        </body>
+        <body name="pinky_proximal" pos="0 -0.029 -0.097">
+          <joint name="pinky_ABD" axis="-1 0 0" range="0 0.345"/>
+          <joint name="pinky_MCP" class="flex" range="-0.785 1.57"/>
+          <geom name="pinky_proximal" type="capsule" fromto="0 0 0 0 0 -0.036" size="0.008"/>
+          <site name="S_pinky_proximal" pos="0.005 0 -0.0180" size="0.0065 0.0090 0.0180"/>
+          <body name="pinky_medial" pos="0 0 -0.036">
+            <joint name="pinky_PIP" class="flex" range="0 1.72"/>
+            <geom name="pinky_medial" type="capsule" fromto="0 0 0 0 0 -0.02" size="0.0075"/>
+            <site name="S_pinky_medial" pos="0.005 0 -0.0100" size="0.0065 0.0085 0.0100"/>
+            <body name="pinky_distal" pos="0 0 -0.02">
+              <joint name="pinky_DIP" class="flex" range="0 1.38"/>
+              <geom name="pinky_distal" type="capsule" fromto="0 0 0 0 0 -0.018" size="0.007"/>
+              <site name="S_pinky_distal" pos="0.004 0 -0.0135" size="0.0075 0.0085 0.0135"/>
+            </body>
+          </body>
+        </body>
+      </body>
+    </body>
+
+    <body name="object" pos="0 0 0.025">
+      <freejoint name="object"/>
+      <geom name="object" type="box" size="0.025 0.025 0.025" density="300" rgba="0.2 0.5 0.9 1" friction="1 0.02 0.0002"/>
+    </body>
+  </worldbody>
+
+  <equality>
+    <joint joint1="index_PIP" joint2="index_MCP" polycoef="0 1 0 0 0"/>
+    <joint joint1="index_DIP" joint2="index_PIP" polycoef="0 1.14 0 0 0"/>
+    <joint joint1="middle_PIP" joint2="middle_MCP" polycoef="0 1 0 0 0"/>
+    <joint joint1="middle_DIP" joint2="middle_PIP" polycoef="0 1.14 0 0 0"/>
+    <joint joint1="ring_PIP" joint2="ring_MCP" polycoef="0 1 0 0 0"/>
+    <joint joint1="ring_DIP" joint2="ring_PIP" polycoef="0 1.14 0 0 0"/>
+    <joint joint1="pinky_PIP" joint2="pinky_MCP" polycoef="0 1 0 0 0"/>
+    <joint joint1="pinky_DIP" joint2="pinky_PIP" polycoef="0 1.14 0 0 0"/>
+    <joint joint1="ring_ABD" joint2="pinky_ABD" polycoef="0 0.5 0 0 0"/>
+  </equality>
+
+  <actuator>
+    <position name="A_arm_x" joint="arm_x" kp="400" ctrlrange="-0.2 0.2"/>
+    <position name="A_arm_y" joint="arm_y" kp="400" ctrlrange="-0.2 0.2"/>
+    <position name="A_arm_z" joint="arm_z" kp="400" ctrlrange="0.05 0.5"/>
+    <position name="A_wrist_PRO" joint="wrist_PRO" ctrlrange="-1.57 1.57"/>
+    <position name="A_wrist_UDEV" joint="wrist_UDEV" ctrlrange="-0.26 0.79"/>
+    <position name="A_wrist_FLEX" joint="wrist_FLEX" ctrlrange="-1 1"/>
+    <position name="A_thumb_ABD" joint="thumb_ABD" ctrlrange="0 2.1"/>
+    <position name="A_thumb_MCP" joint="thumb_MCP" ctrlrange="0 1"/>
+    <position name="A_thumb_PIP" joint="thumb_PIP" ctrlrange="0 1"/>
+    <position name="A_thumb_DIP" joint="thumb_DIP" ctrlrange="-0.82 1.3"/>
+    <position name="A_index_ABD" joint="index_ABD" ctrlrange="0 0.34"/>
+    <position name="A_index_MCP" joint="index_MCP" ctrlrange="0 1.6"/>
+    <position name="A_middle_MCP" joint="middle_MCP" ctrlrange="0 1.6"/>
+    <position name="A_ring_MCP" joint="ring_MCP" ctrlrange="0 1.6"/>
+    <position name="A_pinky_ABD" joint="pinky_ABD" ctrlrange="0 0.34"/>
+    <position name="A_pinky_MCP" joint="pinky_MCP" ctrlrange="0 1.6"/>
+  </actuator>
+
+  <sensor>
+    <touch name="S_palm_thumb" site="S_palm_thumb"/>
+    <touch name="S_palm_pinky" site="S_palm_pinky"/>
+    <touch name="S_palm_side" site="S_palm_side"/>
+    <touch name="S_palm_back" site="S_palm_back"/>
+    <touch name="S_thumb_proximal" site="S_thumb_proximal"/>
+    <touch name="S_thumb_medial" site="S_thumb_medial"/>
+    <touch name="S_thumb_distal" site="S_thumb_distal"/>
+    <touch name="S_index_proximal" site="S_index_proximal"/>
+    <touch name="S_index_medial" site="S_index_medial"/>
+    <touch name="S_index_distal" site="S_index_distal"/>
+    <touch name="S_middle_proximal" site="S_middle_proximal"/>
+    <touch name="S_middle_medial" site="S_middle_medial"/>
+    <touch name="S_middle_distal" site="S_middle_distal"/>
+    <touch name="S_ring_proximal" site="S_ring_proximal"/>
+    <touch name="S_ring_medial" site="S_ring_medial"/>
+    <touch name="S_ring_distal" site="S_ring_distal"/>
+    <touch name="S_pinky_proximal" site="S_pinky_proximal"/>
+    <touch name="S_pinky_medial" site="S_pinky_medial"/>
+    <touch name="S_pinky_distal" site="S_pinky_distal"/>
+  </sensor>
+</mujoco>

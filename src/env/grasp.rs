@@ -1,0 +1,399 @@
+//! `GraspEnv`: one hand, its enabled fingers and a task, over one MuJoCo `Data`.
+use super::task::{ObjectSpec, RewardKind, Shape, Task};
+use super::{Env, EnvError, StepOutcome};
+use crate::hand::{Hand, ObsOptions};
+use crate::layout::{op_names, op_sign, split_output, Layout};
+use crate::mujoco::{Data, GeomShape, MjError, Model, ObjKind};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::sync::Arc;
+
+/// Object heights must rise by more than this (m) in one agent step to count as rising:
+/// a resting object jitters by ~1e-6 m, which must not earn the "rising" reward.
+pub const RISE_EPS: f64 = 1e-4;
+
+#[derive(Debug, Clone)]
+struct Controlled {
+    actuator: usize,
+    step: f64,
+    range: [f64; 2],
+}
+
+#[derive(Debug, Clone)]
+struct ObjectChoice {
+    spec: ObjectSpec,
+    shape: GeomShape,
+    density: f64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    #[error(transparent)]
+    Hand(#[from] crate::hand::HandError),
+    #[error(transparent)]
+    Sim(#[from] MjError),
+    #[error("task: {0}")]
+    Task(String),
+}
+
+/// The grasp-and-lift environment.
+pub struct GraspEnv {
+    task: Task,
+    layout: Layout,
+    data: Data,
+    rng: ChaCha8Rng,
+    obs_qpos: Vec<usize>,
+    obs_arm_z: Option<usize>,
+    obs_touch: Vec<usize>,
+    distal: Vec<usize>,
+    controlled: Vec<Controlled>,
+    /// Actuator targets at the episode start (all actuators), from the preshape.
+    start_targets: Vec<f64>,
+    /// Preshape joints: (qpos address, angle).
+    preshape_qpos: Vec<(usize, f64)>,
+    arm_z_qpos: usize,
+    arm_z_act: usize,
+    arm_xy_act: [usize; 2],
+    object_body: usize,
+    object_geom: usize,
+    object_qpos: usize,
+    object_home: [f64; 2],
+    objects: Vec<ObjectChoice>,
+    current: Option<usize>,
+    prev_obj_z: f64,
+    t: usize,
+    hold: usize,
+    reached_goal: bool,
+}
+
+fn object_shape(shape: Shape, size: &[f64]) -> GeomShape {
+    match shape {
+        Shape::Sphere => GeomShape::Sphere { radius: size[0] },
+        Shape::Cube => GeomShape::Box { half: [size[0]; 3] },
+        Shape::Cuboid => GeomShape::Box { half: [size[0], size[1], size[2]] },
+        Shape::Ellipsoid => GeomShape::Ellipsoid { radii: [size[0], size[1], size[2]] },
+        Shape::Cylinder => GeomShape::Cylinder { radius: size[0], half_height: size[1] },
+    }
+}
+
+impl GraspEnv {
+    /// Build from a hand, its enabled fingers and a task. `model` may be shared by many
+    /// envs (each clones it on its first object change).
+    pub fn new(hand: &Hand, model: Arc<Model>, fingers: &[String], task: &Task, seed: u64) -> Result<GraspEnv, BuildError> {
+        task.validate("task.").map_err(BuildError::Task)?;
+        hand.check_against(&model)?;
+        let spec = &hand.spec;
+        let layout = hand.layout(fingers, &ObsOptions { touch_only: task.touch_only }, task.ops)?;
+        let fingers = hand.resolve_fingers(fingers)?;
+        let mut data = Data::new(model.clone())?;
+        let m = &*model;
+
+        let mut obs_qpos = Vec::new();
+        let mut obs_arm_z = None;
+        let mut obs_touch = Vec::new();
+        for name in &layout.inputs {
+            if let Some(j) = name.strip_prefix("joint:") {
+                obs_qpos.push(m.jnt_qposadr(m.id(ObjKind::Joint, j)?));
+            } else if name == "arm:z" {
+                obs_arm_z = Some(m.jnt_qposadr(m.id(ObjKind::Joint, &spec.arm.z.joint)?));
+            } else if let Some(s) = name.strip_prefix("touch:") {
+                obs_touch.push(m.sensor_span(m.id(ObjKind::Sensor, s)?).0);
+            }
+        }
+        let joint_step = task.joint_step.unwrap_or(spec.joint_step);
+        let arm_step = task.arm_step.unwrap_or(spec.arm_step);
+        let mut controlled = Vec::new();
+        for a in layout.actuators() {
+            let id = m.id(ObjKind::Actuator, &a)?;
+            let step = if a == spec.arm.z.actuator { arm_step } else { joint_step };
+            controlled.push(Controlled {
+                actuator: id,
+                step,
+                range: m.actuator_ctrlrange(id),
+            });
+        }
+        let distal = fingers
+            .iter()
+            .map(|f| {
+                let s = &spec.fingers.get(f).expect("resolved").distal;
+                Ok(m.sensor_span(m.id(ObjKind::Sensor, s)?).0)
+            })
+            .collect::<Result<Vec<_>, MjError>>()?;
+
+        let mut preshape = spec.preshape.clone();
+        preshape.extend(task.preshape.iter().map(|(k, v)| (k.clone(), *v)));
+        let mut start_targets = vec![0.0; m.nu()];
+        // Every actuator starts at its joint's reference position, clamped into range.
+        let qpos0 = m.qpos0().to_vec();
+        let mut preshape_qpos = Vec::new();
+        for (j, angle) in &preshape {
+            let jid = m.id(ObjKind::Joint, j).map_err(|_| {
+                BuildError::Task(format!("task.preshape: unknown joint `{j}`"))
+            })?;
+            if !angle.is_finite() {
+                return Err(BuildError::Task(format!("task.preshape.{j}: not a finite number")));
+            }
+            preshape_qpos.push((m.jnt_qposadr(jid), *angle));
+        }
+        for (a, target) in start_targets.iter_mut().enumerate() {
+            let name = m.name(ObjKind::Actuator, a).unwrap_or_default();
+            let joint = name.strip_prefix("A_").unwrap_or(&name).to_string();
+            let r = m.actuator_ctrlrange(a);
+            let v = match preshape.get(&joint) {
+                Some(v) => *v,
+                None => m.id(ObjKind::Joint, &joint).map(|j| qpos0[m.jnt_qposadr(j)]).unwrap_or(0.0),
+            };
+            *target = v.clamp(r[0], r[1]);
+        }
+        let arm_z_joint = m.id(ObjKind::Joint, &spec.arm.z.joint)?;
+        let object_body = m.id(ObjKind::Body, &spec.object.body)?;
+        let home = m.body_pos(object_body);
+        let mut objects = Vec::new();
+        for o in task.object.options() {
+            let (size, density) = match &o {
+                ObjectSpec::Shape(_) => (None, None),
+                ObjectSpec::Sized { size, density, .. } => (size.clone(), *density),
+            };
+            let shape = o.shape();
+            let size = match size {
+                Some(s) => s,
+                None => spec.object_sizes.get(&shape).cloned().ok_or_else(|| {
+                    BuildError::Task(format!(
+                        "task.object: hand `{}` has no default size for {}; give `size:`",
+                        spec.name,
+                        shape.name()
+                    ))
+                })?,
+            };
+            objects.push(ObjectChoice {
+                spec: o.clone(),
+                shape: object_shape(shape, &size),
+                density: density.unwrap_or(spec.object_density),
+            });
+        }
+        let env = GraspEnv {
+            task: task.clone(),
+            layout,
+            obs_qpos,
+            obs_arm_z,
+            obs_touch,
+            distal,
+            controlled,
+            start_targets,
+            preshape_qpos,
+            arm_z_qpos: m.jnt_qposadr(arm_z_joint),
+            arm_z_act: m.id(ObjKind::Actuator, &spec.arm.z.actuator)?,
+            arm_xy_act: [m.id(ObjKind::Actuator, &spec.arm.x.actuator)?, m.id(ObjKind::Actuator, &spec.arm.y.actuator)?],
+            object_body,
+            object_geom: m.id(ObjKind::Geom, &spec.object.geom)?,
+            object_qpos: m.jnt_qposadr(m.id(ObjKind::Joint, &spec.object.joint)?),
+            object_home: [home[0], home[1]],
+            objects,
+            current: None,
+            prev_obj_z: 0.0,
+            t: 0,
+            hold: 0,
+            reached_goal: false,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            data: {
+                data.forward()?;
+                data
+            },
+        };
+        Ok(env)
+    }
+
+    pub fn task(&self) -> &Task {
+        &self.task
+    }
+    pub fn data(&self) -> &Data {
+        &self.data
+    }
+    /// The object's world position.
+    pub fn object_pos(&self) -> [f64; 3] {
+        self.data.xpos(self.object_body)
+    }
+    /// Current targets of the controlled actuators (Layout actuator order).
+    pub fn targets(&self) -> Vec<f64> {
+        self.controlled.iter().map(|c| self.data.ctrl()[c.actuator]).collect()
+    }
+    /// Raw value of a sensor by name (for tests and diagnostics).
+    pub fn sensor(&self, name: &str) -> Result<f64, MjError> {
+        let m = self.data.model();
+        let (adr, _) = m.sensor_span(m.id(ObjKind::Sensor, name)?);
+        Ok(self.data.sensordata()[adr])
+    }
+    /// Label of the current episode's object.
+    pub fn object_label(&self) -> String {
+        self.current.map(|i| self.objects[i].spec.label()).unwrap_or_default()
+    }
+    /// Set an actuator target directly by name (scripted controllers in tests).
+    pub fn set_target(&mut self, actuator: &str, value: f64) -> Result<(), MjError> {
+        let id = self.data.model().id(ObjKind::Actuator, actuator)?;
+        let r = self.data.model().actuator_ctrlrange(id);
+        self.data.set_ctrl(id, value.clamp(r[0], r[1]))
+    }
+
+    fn write_obs(&self, obs: &mut [f32]) {
+        let qpos = self.data.qpos();
+        let sd = self.data.sensordata();
+        let mut i = 0;
+        for &a in &self.obs_qpos {
+            obs[i] = qpos[a] as f32;
+            i += 1;
+        }
+        if let Some(a) = self.obs_arm_z {
+            obs[i] = qpos[a] as f32;
+            i += 1;
+        }
+        let clip = self.task.touch.clip;
+        for &a in &self.obs_touch {
+            let v = sd[a].max(0.0);
+            obs[i] = if self.task.touch.binary {
+                (v > 0.0) as u8 as f32
+            } else {
+                v.min(clip) as f32
+            };
+            i += 1;
+        }
+    }
+
+    fn all_distal_touch(&self) -> bool {
+        let sd = self.data.sensordata();
+        self.distal.iter().all(|&a| sd[a] > 0.0)
+    }
+
+    /// Reward, terminated, success for the step that just happened.
+    fn reward(&mut self, z: f64) -> (f32, bool, bool) {
+        let goal = self.task.goal_height;
+        let rising = z > self.prev_obj_z + RISE_EPS;
+        let touch_ok = self.task.reward != RewardKind::AllDistalTouch || self.all_distal_touch();
+        if let Some(sh) = self.task.shaking.clone() {
+            if z > goal {
+                self.reached_goal = true;
+                self.hold += 1;
+                if self.hold >= sh.hold_steps && touch_ok {
+                    return (10.0, true, true);
+                }
+                return (0.1, false, false);
+            }
+            self.hold = 0;
+            if self.reached_goal && z < sh.above {
+                return (-1.0, true, false);
+            }
+        } else if z > goal {
+            return if touch_ok { (10.0, true, true) } else { (0.0, true, false) };
+        }
+        match self.task.reward {
+            RewardKind::Height => (z as f32, false, false),
+            _ if rising && touch_ok => (0.1, false, false),
+            _ => (-0.11, false, false),
+        }
+    }
+}
+
+impl Env for GraspEnv {
+    fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    fn seed(&mut self, seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+    }
+
+    fn reset(&mut self, obs: &mut [f32]) -> Result<(), EnvError> {
+        let pick = self.rng.gen_range(0..self.objects.len());
+        let start_z = self.task.start_height.sample(&mut self.rng);
+        let (dx, dy) = if self.task.placement_radius > 0.0 {
+            let r = self.task.placement_radius * self.rng.gen::<f64>().sqrt();
+            let a = self.rng.gen::<f64>() * std::f64::consts::TAU;
+            (r * a.cos(), r * a.sin())
+        } else {
+            (0.0, 0.0)
+        };
+        self.data.reset()?;
+        if self.current != Some(pick) {
+            let o = &self.objects[pick];
+            let (g, shape, density) = (self.object_geom, o.shape, o.density);
+            self.data.model_mut().set_geom_shape(g, shape, Some(density))?;
+            self.data.set_const()?;
+            self.current = Some(pick);
+        }
+        let half = self.objects[pick].shape.half_height();
+        let oq = self.object_qpos;
+        let [hx, hy] = self.object_home;
+        let arm_q = self.arm_z_qpos;
+        let preshape = self.preshape_qpos.clone();
+        {
+            let q = self.data.qpos_mut();
+            q[oq..oq + 7].copy_from_slice(&[hx + dx, hy + dy, half + 0.0005, 1.0, 0.0, 0.0, 0.0]);
+            q[arm_q] = start_z;
+            for (adr, v) in preshape {
+                q[adr] = v;
+            }
+        }
+        for (a, &t) in self.start_targets.clone().iter().enumerate() {
+            self.data.set_ctrl(a, t)?;
+        }
+        let rz = self.data.model().actuator_ctrlrange(self.arm_z_act);
+        self.data.set_ctrl(self.arm_z_act, start_z.clamp(rz[0], rz[1]))?;
+        self.data.forward()?;
+        // Let the coupled joints and the object settle (0.1 s) before the first observation.
+        self.data.step_n(50)?;
+        self.t = 0;
+        self.hold = 0;
+        self.reached_goal = false;
+        self.prev_obj_z = self.data.xpos(self.object_body)[2];
+        self.write_obs(obs);
+        Ok(())
+    }
+
+    fn step(&mut self, actions: &[usize], obs: &mut [f32]) -> Result<StepOutcome, EnvError> {
+        let ops = self.layout.ops;
+        for &a in actions {
+            let g = a / ops;
+            let Some(c) = self.controlled.get(g).cloned() else {
+                return Err(EnvError::Other(format!(
+                    "action {a} out of range (layout has {} outputs)",
+                    self.layout.n_outputs()
+                )));
+            };
+            let sign = op_sign(op_names(ops)[a % ops]).expect("valid op");
+            let cur = self.data.ctrl()[c.actuator];
+            self.data.set_ctrl(c.actuator, (cur + sign * c.step).clamp(c.range[0], c.range[1]))?;
+        }
+        if let Some(sh) = &self.task.shaking {
+            if self.data.xpos(self.object_body)[2] > sh.above {
+                let amp = sh.amplitude;
+                for &a in &self.arm_xy_act.clone() {
+                    let noise = self.rng.gen_range(-amp..=amp);
+                    self.data.set_ctrl(a, noise)?;
+                }
+            }
+        }
+        let report = self.data.step_n(self.task.substeps)?;
+        self.t += 1;
+        let z = self.data.xpos(self.object_body)[2];
+        let unstable = report.unstable() || !z.is_finite() || self.data.qpos().iter().any(|v| !v.is_finite());
+        let (reward, terminated, success) = if unstable { (0.0, false, false) } else { self.reward(z) };
+        self.prev_obj_z = z;
+        self.write_obs(obs);
+        let truncated = !terminated && (unstable || self.t >= self.task.steps);
+        Ok(StepOutcome {
+            reward,
+            terminated,
+            truncated,
+            success,
+            unstable,
+        })
+    }
+
+    fn episode_label(&self) -> Option<String> {
+        Some(self.object_label())
+    }
+}
+
+/// Name of the output that applies `op` to `actuator` (scripted controllers).
+pub fn output_for(layout: &Layout, actuator: &str, op: &str) -> Option<usize> {
+    layout.outputs.iter().position(|o| split_output(o) == Some((actuator, op)))
+}

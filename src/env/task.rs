@@ -1,0 +1,283 @@
+//! `Task`: what an episode asks of the hand (object, heights, steps, reward, options).
+//! Serde types used directly as the curriculum's `task:` section; every field has a
+//! default so a stage can override keys one by one.
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// A scalar, or a `[lo, hi]` range drawn uniformly per episode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ValueOrRange {
+    Value(f64),
+    Range([f64; 2]),
+}
+
+impl ValueOrRange {
+    pub fn sample(&self, rng: &mut impl rand::Rng) -> f64 {
+        match *self {
+            ValueOrRange::Value(v) => v,
+            ValueOrRange::Range([lo, hi]) if hi > lo => rng.gen_range(lo..hi),
+            ValueOrRange::Range([lo, _]) => lo,
+        }
+    }
+    pub fn check(&self, key: &str) -> Result<(), String> {
+        match *self {
+            ValueOrRange::Value(v) if !v.is_finite() => Err(format!("{key}: not a finite number")),
+            ValueOrRange::Range([lo, hi]) if !(lo.is_finite() && hi.is_finite()) => {
+                Err(format!("{key}: range bounds must be finite"))
+            }
+            ValueOrRange::Range([lo, hi]) if lo >= hi => {
+                Err(format!("{key}: empty range [{lo}, {hi}] (need lo < hi)"))
+            }
+            _ => Ok(()),
+        }
+    }
+    pub fn lo(&self) -> f64 {
+        match *self {
+            ValueOrRange::Value(v) => v,
+            ValueOrRange::Range([lo, _]) => lo,
+        }
+    }
+    pub fn hi(&self) -> f64 {
+        match *self {
+            ValueOrRange::Value(v) => v,
+            ValueOrRange::Range([_, hi]) => hi,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
+#[serde(rename_all = "snake_case")]
+pub enum Shape {
+    Sphere,
+    Cube,
+    Ellipsoid,
+    Cuboid,
+    Cylinder,
+}
+
+impl Shape {
+    pub const ALL: [Shape; 5] = [Shape::Sphere, Shape::Cube, Shape::Ellipsoid, Shape::Cuboid, Shape::Cylinder];
+    pub fn name(&self) -> &'static str {
+        match self {
+            Shape::Sphere => "sphere",
+            Shape::Cube => "cube",
+            Shape::Ellipsoid => "ellipsoid",
+            Shape::Cuboid => "cuboid",
+            Shape::Cylinder => "cylinder",
+        }
+    }
+}
+
+/// One object: a shape and its size in metres. Size meaning: sphere [r]; cube [half];
+/// ellipsoid [rx, ry, rz]; cuboid [hx, hy, hz] (half-extents); cylinder [r, half_height].
+/// Without `size`, the hand's default size for that shape is used.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ObjectSpec {
+    Shape(Shape),
+    Sized {
+        shape: Shape,
+        #[serde(default)]
+        size: Option<Vec<f64>>,
+        #[serde(default)]
+        density: Option<f64>,
+    },
+}
+
+impl ObjectSpec {
+    pub fn shape(&self) -> Shape {
+        match self {
+            ObjectSpec::Shape(s) => *s,
+            ObjectSpec::Sized { shape, .. } => *shape,
+        }
+    }
+    pub fn label(&self) -> String {
+        match self {
+            ObjectSpec::Shape(s) => s.name().to_string(),
+            ObjectSpec::Sized { shape, size: Some(sz), .. } => {
+                format!("{}[{}]", shape.name(), sz.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(","))
+            }
+            ObjectSpec::Sized { shape, .. } => shape.name().to_string(),
+        }
+    }
+}
+
+/// `object: cube`, or a list drawn uniformly per episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ObjectChoice {
+    One(ObjectSpec),
+    Many(Vec<ObjectSpec>),
+}
+
+impl ObjectChoice {
+    pub fn options(&self) -> Vec<ObjectSpec> {
+        match self {
+            ObjectChoice::One(o) => vec![o.clone()],
+            ObjectChoice::Many(v) => v.clone(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RewardKind {
+    /// The study's Algorithm 7: +10 at the goal (terminal), +0.1 while the object rises,
+    /// -0.11 otherwise.
+    LiftDelta,
+    /// Algorithm 6: reward = object height, 10 at the goal.
+    Height,
+    /// Like lift_delta, but rising and the goal only count while the distal (fingertip)
+    /// sensors of ALL enabled fingers touch.
+    AllDistalTouch,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TouchOptions {
+    /// Touch values are clipped to [0, clip].
+    pub clip: f64,
+    /// 0/1 touch instead of real values.
+    pub binary: bool,
+}
+
+impl Default for TouchOptions {
+    fn default() -> Self {
+        TouchOptions { clip: 20.0, binary: false }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Shaking {
+    /// Standard deviation (m) of the random horizontal arm target noise per step.
+    pub amplitude: f64,
+    /// Shaking starts once the object is above this height (m).
+    pub above: f64,
+    /// With shaking, success = the object stays above the goal for this many steps.
+    pub hold_steps: usize,
+}
+
+impl Default for Shaking {
+    fn default() -> Self {
+        Shaking { amplitude: 0.005, above: 0.1, hold_steps: 50 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Task {
+    pub object: ObjectChoice,
+    /// Arm height at the episode start (m): value or [lo, hi].
+    pub start_height: ValueOrRange,
+    /// Success when the object's centre is above this height (m).
+    pub goal_height: f64,
+    /// Agent steps per episode (then truncated).
+    pub steps: usize,
+    /// Physics steps per agent step.
+    pub substeps: usize,
+    pub reward: RewardKind,
+    pub touch: TouchOptions,
+    /// Observe touch only (no joint positions, no arm height).
+    pub touch_only: bool,
+    /// Ops per actuator: 3 (dec/keep/inc) or 2 (dec/inc).
+    pub ops: usize,
+    /// Joint name -> start angle/target, merged over the hand's preshape.
+    pub preshape: BTreeMap<String, f64>,
+    /// Object placement: uniformly within this radius (m) of the nominal spot.
+    pub placement_radius: f64,
+    pub shaking: Option<Shaking>,
+    /// Override the hand's action step sizes.
+    pub joint_step: Option<f64>,
+    pub arm_step: Option<f64>,
+}
+
+impl Default for Task {
+    fn default() -> Self {
+        Task {
+            object: ObjectChoice::One(ObjectSpec::Shape(Shape::Cube)),
+            start_height: ValueOrRange::Value(0.17),
+            goal_height: 0.25,
+            steps: 500,
+            substeps: 10,
+            reward: RewardKind::LiftDelta,
+            touch: TouchOptions::default(),
+            touch_only: false,
+            ops: 3,
+            preshape: BTreeMap::new(),
+            placement_radius: 0.0,
+            shaking: None,
+            joint_step: None,
+            arm_step: None,
+        }
+    }
+}
+
+impl Task {
+    /// Check values that serde cannot; errors name the key (prefixed with `prefix`).
+    pub fn validate(&self, prefix: &str) -> Result<(), String> {
+        let k = |s: &str| format!("{prefix}{s}");
+        self.start_height.check(&k("start_height"))?;
+        if !(self.goal_height.is_finite()) {
+            return Err(format!("{}: not a finite number", k("goal_height")));
+        }
+        if self.steps == 0 {
+            return Err(format!("{}: must be at least 1", k("steps")));
+        }
+        if self.substeps == 0 {
+            return Err(format!("{}: must be at least 1", k("substeps")));
+        }
+        if self.ops != 2 && self.ops != 3 {
+            return Err(format!("{}: must be 2 or 3 (got {})", k("ops"), self.ops));
+        }
+        if !(self.touch.clip > 0.0) {
+            return Err(format!("{}: must be > 0 (got {})", k("touch.clip"), self.touch.clip));
+        }
+        if self.placement_radius < 0.0 || !self.placement_radius.is_finite() {
+            return Err(format!("{}: must be >= 0", k("placement_radius")));
+        }
+        let opts = self.object.options();
+        if opts.is_empty() {
+            return Err(format!("{}: empty list of objects", k("object")));
+        }
+        for o in &opts {
+            if let ObjectSpec::Sized { shape, size: Some(sz), density } = o {
+                let want = match shape {
+                    Shape::Sphere | Shape::Cube => 1,
+                    Shape::Cylinder => 2,
+                    Shape::Ellipsoid | Shape::Cuboid => 3,
+                };
+                if sz.len() != want {
+                    return Err(format!(
+                        "{}: {} takes {want} size value(s), got {}",
+                        k("object.size"),
+                        shape.name(),
+                        sz.len()
+                    ));
+                }
+                if sz.iter().any(|v| !(*v > 0.0 && v.is_finite())) {
+                    return Err(format!("{}: sizes must be positive", k("object.size")));
+                }
+                if let Some(d) = density {
+                    if !(*d > 0.0) {
+                        return Err(format!("{}: must be positive", k("object.density")));
+                    }
+                }
+            }
+        }
+        for (name, step) in [("joint_step", self.joint_step), ("arm_step", self.arm_step)] {
+            if let Some(s) = step {
+                if !(s > 0.0 && s.is_finite()) {
+                    return Err(format!("{}: must be > 0", k(name)));
+                }
+            }
+        }
+        if let Some(s) = &self.shaking {
+            if s.amplitude < 0.0 || s.hold_steps == 0 {
+                return Err(format!("{}: amplitude >= 0 and hold_steps >= 1", k("shaking")));
+            }
+        }
+        Ok(())
+    }
+}
