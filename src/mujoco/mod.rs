@@ -115,3 +115,103 @@ pub fn last_warning() -> String {
         .trim()
         .to_string()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+
+    const PENDULUM: &str = r#"
+<mujoco>
+  <worldbody>
+    <body name="pole" pos="0 0 1">
+      <joint name="hinge" type="hinge" axis="0 1 0"/>
+      <geom name="bob" type="sphere" size="0.05" pos="0 0 -0.5" mass="1"/>
+      <site name="tip" pos="0 0 -0.5" size="0.06"/>
+    </body>
+  </worldbody>
+  <actuator><motor name="m" joint="hinge"/></actuator>
+  <sensor><touch name="t" site="tip"/></sensor>
+</mujoco>"#;
+
+    #[test]
+    fn version_matches_headers() {
+        init().unwrap();
+        assert!(version_string().starts_with("2.2.2"), "{}", version_string());
+    }
+
+    #[test]
+    fn loads_from_string_and_looks_up_names() {
+        let m = Model::from_xml_str(PENDULUM).unwrap();
+        assert_eq!((m.nq(), m.nv(), m.nu(), m.nsensor()), (1, 1, 1, 1));
+        assert_eq!(m.id(ObjKind::Joint, "hinge").unwrap(), 0);
+        assert_eq!(m.id(ObjKind::Geom, "bob").unwrap(), 0);
+        assert_eq!(m.name(ObjKind::Actuator, 0).as_deref(), Some("m"));
+        assert!(matches!(m.id(ObjKind::Body, "nope"), Err(MjError::UnknownName { .. })));
+    }
+
+    #[test]
+    fn steps_and_resets() {
+        let m = Arc::new(Model::from_xml_str(PENDULUM).unwrap());
+        let mut d = Data::new(m.clone()).unwrap();
+        d.qpos_mut()[0] = 0.5;
+        d.forward().unwrap();
+        let r = d.step_n(100).unwrap();
+        assert!(!r.unstable());
+        assert!(d.time() > 0.19 && d.qpos()[0] != 0.5);
+        d.reset().unwrap();
+        assert_eq!((d.time(), d.qpos()[0]), (0.0, 0.0));
+    }
+
+    #[test]
+    fn model_outlives_its_data_and_clones_on_write() {
+        let m = Arc::new(Model::from_xml_str(PENDULUM).unwrap());
+        let mut d1 = Data::new(m.clone()).unwrap();
+        let d2 = Data::new(m.clone()).unwrap();
+        drop(m);
+        d1.model_mut()
+            .set_geom_shape(0, GeomShape::Sphere { radius: 0.1 }, Some(1000.0))
+            .unwrap();
+        assert_eq!(d1.model().geom_shape(0), Some(GeomShape::Sphere { radius: 0.1 }));
+        assert_eq!(d2.model().geom_shape(0), Some(GeomShape::Sphere { radius: 0.05 }));
+        assert!((d1.model().body_mass(1) - 1000.0 * GeomShape::Sphere { radius: 0.1 }.volume()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn bad_accelerations_surface_as_unstable() {
+        let m = Arc::new(Model::from_xml_str(PENDULUM).unwrap());
+        let mut d = Data::new(m).unwrap();
+        // An absurd torque: MuJoCo detects bad qacc, warns and resets the state.
+        d.set_ctrl(0, 1e300).unwrap();
+        let mut unstable = false;
+        for _ in 0..10 {
+            unstable |= d.step().unwrap().unstable();
+        }
+        assert!(unstable, "MuJoCo's warning must be reported");
+    }
+
+    #[test]
+    fn fatal_errors_become_errors_not_exits() {
+        // A stack big enough to load but too small once the boxes touch the floor:
+        // MuJoCo raises mju_error("Stack overflow") inside mj_step. It must come back as
+        // an error (not an exit or a prompt), and the data must refuse to step until reset.
+        let xml = r#"<mujoco><size nstack="300"/><worldbody><geom type="plane" size="1 1 0.1"/>
+          <body pos="0 0 0.3"><freejoint/><geom type="box" size="0.1 0.1 0.1"/></body>
+          <body pos="0.05 0 0.6"><freejoint/><geom type="box" size="0.1 0.1 0.1"/></body>
+          </worldbody></mujoco>"#;
+        let m = Arc::new(Model::from_xml_str(xml).unwrap());
+        let mut d = Data::new(m).unwrap();
+        let err = (0..1000).find_map(|_| d.step().err()).expect("the stack overflows");
+        assert_eq!(err, MjError::Fatal("Stack overflow".into()));
+        assert_eq!(d.step().unwrap_err(), MjError::Poisoned);
+        d.reset().unwrap();
+        d.step().unwrap();
+    }
+
+    #[test]
+    fn too_small_stack_at_load_is_a_load_error() {
+        let xml = PENDULUM.replace("<worldbody>", "<size nstack=\"1\"/><worldbody>");
+        let e = Model::from_xml_str(&xml).unwrap_err();
+        assert!(e.to_string().contains("Stack overflow"), "{e}");
+    }
+}

@@ -1,0 +1,46 @@
+//! Shared helpers for integration tests: real hands, real MuJoCo.
+#![allow(dead_code)]
+use curriculum::env::task::{ObjectChoice, ObjectSpec, Shape, ValueOrRange};
+use curriculum::env::{Env, GraspEnv, StepOutcome, Task};
+use curriculum::hand::Hand;
+use std::sync::Arc;
+
+pub fn fingers(names: &[&str]) -> Vec<String> {
+    names.iter().map(|s| s.to_string()).collect()
+}
+
+/// The study's E1 task for the gripper.
+pub fn gripper_task() -> Task {
+    Task {
+        object: ObjectChoice::One(ObjectSpec::Shape(Shape::Sphere)),
+        start_height: ValueOrRange::Value(0.15),
+        goal_height: 0.26,
+        steps: 250,
+        ..Task::default()
+    }
+}
+
+pub fn env(hand: &str, f: &[&str], task: &Task, seed: u64) -> GraspEnv {
+    let hand = Hand::by_name(hand).expect("hand loads");
+    let model = Arc::new(hand.load_model().expect("model loads"));
+    GraspEnv::new(&hand, model, &fingers(f), task, seed).expect("env builds")
+}
+
+/// Open-loop "close, then lift" controller: `close` outputs in turn for `close_steps`
+/// steps, then the arm's `+` until the episode ends. Returns the last outcome.
+pub fn close_then_lift(env: &mut GraspEnv, close: &[&str], close_steps: usize) -> StepOutcome {
+    let l = env.layout().clone();
+    let close: Vec<usize> = close.iter().map(|n| l.output_index(n).expect("output exists")).collect();
+    let up = l.output_index("A_arm_z:+").expect("arm output");
+    let mut obs = vec![0.0; l.n_inputs()];
+    env.reset(&mut obs).expect("reset");
+    let mut t = 0;
+    loop {
+        let a = if t < close_steps { close[t % close.len()] } else { up };
+        let o = env.step(&[a], &mut obs).expect("step");
+        t += 1;
+        if o.done() {
+            return o;
+        }
+    }
+}

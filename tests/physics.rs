@@ -1,0 +1,218 @@
+//! Real MuJoCo on the real models: counts, names, solvability, determinism, bad input.
+mod common;
+use common::*;
+use curriculum::env::task::{ObjectChoice, ObjectSpec, Shape, ValueOrRange};
+use curriculum::env::{Env, Task};
+use curriculum::hand::{Hand, ObsOptions};
+use curriculum::mujoco::{Data, MjError, Model, ObjKind};
+use std::sync::Arc;
+
+#[test]
+fn mpl_model_matches_the_study() {
+    let hand = Hand::by_name("mpl").unwrap();
+    let m = hand.load_model().unwrap();
+    let joints = m.names(ObjKind::Joint);
+    let hinges: Vec<&String> = joints.iter().filter(|j| !j.starts_with("arm_") && *j != "object").collect();
+    assert_eq!(hinges.len(), 22, "22 hinge joints: {hinges:?}");
+    assert_eq!(joints.iter().filter(|j| j.starts_with("arm_")).count(), 3, "x/y/z arm slides");
+    let acts = m.names(ObjKind::Actuator);
+    assert_eq!(acts.len(), 16, "13 servos + 3 arm actuators: {acts:?}");
+    assert_eq!(acts.iter().filter(|a| !a.starts_with("A_arm_")).count(), 13);
+    assert_eq!(m.names(ObjKind::Sensor).len(), 19, "19 touch sensors");
+    assert_eq!(m.neq(), 9, "8 finger couplings + ring_ABD = 0.5 pinky_ABD");
+    // Ranges from SEED-FACTS.md.
+    let r = |j: &str| m.jnt_range(m.id(ObjKind::Joint, j).unwrap());
+    assert_eq!(r("thumb_ABD"), [0.0, 2.07]);
+    assert_eq!(r("index_MCP"), [-0.785, 1.57]);
+    assert_eq!(r("middle_PIP"), [0.0, 1.73]);
+    assert_eq!(r("wrist_UDEV"), [-0.261, 0.785]);
+    let cr = |a: &str| m.actuator_ctrlrange(m.id(ObjKind::Actuator, a).unwrap());
+    assert_eq!(cr("A_thumb_DIP"), [-0.82, 1.3]);
+    assert_eq!(cr("A_pinky_ABD"), [0.0, 0.34]);
+}
+
+#[test]
+fn gripper_model_matches_the_study() {
+    let hand = Hand::by_name("gripper").unwrap();
+    let m = hand.load_model().unwrap();
+    assert_eq!(m.names(ObjKind::Sensor).len(), 10, "2 touch per finger x 4 + 2 on the claws");
+    for j in ["arm_x", "arm_y", "arm_z", "wrist_flex", "wrist_abd", "claw_left", "claw_right"] {
+        m.id(ObjKind::Joint, j).unwrap();
+        m.id(ObjKind::Actuator, &format!("A_{j}")).unwrap();
+    }
+    assert_eq!(m.nu(), 7, "one position actuator per joint");
+}
+
+#[test]
+fn layouts_have_the_study_sizes() {
+    let g = Hand::by_name("gripper").unwrap();
+    let l = g.layout(&fingers(&["claw_left", "claw_right"]), &ObsOptions::default(), 3).unwrap();
+    assert_eq!((l.n_inputs(), l.n_outputs()), (11, 9));
+    let mpl = Hand::by_name("mpl").unwrap();
+    let l2 = mpl.layout(&fingers(&["thumb", "index"]), &ObsOptions::default(), 3).unwrap();
+    assert_eq!((l2.n_inputs(), l2.n_outputs()), (15, 21));
+    assert_eq!(l2.inputs[0], "joint:thumb_ABD");
+    assert_eq!(l2.inputs[8], "arm:z");
+    assert_eq!(l2.inputs[14], "touch:S_index_distal");
+    assert_eq!(l2.outputs[20], "A_arm_z:+");
+    // + middle: 3 joints and 3 sensors in, 1 actuator (3 ops) out.
+    let l3 = mpl.layout(&fingers(&["thumb", "index", "middle_finger"]), &ObsOptions::default(), 3).unwrap();
+    assert_eq!((l3.n_inputs(), l3.n_outputs()), (21, 24));
+    assert!(l3.inputs.contains(&"joint:middle_MCP".to_string()));
+    assert!(l3.outputs.contains(&"A_middle_MCP:0".to_string()));
+    // Variants: touch only, 2 ops.
+    let t = g.layout(&fingers(&["claw_left", "claw_right"]), &ObsOptions { touch_only: true }, 2).unwrap();
+    assert_eq!((t.n_inputs(), t.n_outputs()), (8, 6));
+}
+
+#[test]
+fn every_hand_yaml_name_resolves() {
+    for h in ["gripper", "mpl"] {
+        let hand = Hand::by_name(h).unwrap();
+        hand.check_against(&hand.load_model().unwrap()).unwrap();
+        for (name, f) in hand.spec.fingers.iter() {
+            if f.neighbour.is_some() {
+                let (_, map) = hand.graft_map(name).unwrap();
+                assert!(!map.is_empty());
+            }
+        }
+    }
+}
+
+#[test]
+fn scripted_gripper_lifts_the_sphere() {
+    let mut env = env("gripper", &["claw_left", "claw_right"], &gripper_task(), 7);
+    let o = close_then_lift(&mut env, &["A_claw_left:+", "A_claw_right:+"], 24);
+    assert!(o.success && o.terminated, "gripper did not lift: {o:?}, object at {:?}", env.object_pos());
+    assert!(env.object_pos()[2] > 0.26);
+}
+
+#[test]
+fn scripted_mpl_thumb_index_lifts_the_cube() {
+    let mut env = env("mpl", &["thumb", "index"], &Task::default(), 7);
+    let o = close_then_lift(&mut env, &["A_index_MCP:+", "A_thumb_MCP:+", "A_thumb_PIP:+"], 30);
+    assert!(o.success && o.terminated, "MPL did not lift: {o:?}, object at {:?}", env.object_pos());
+    assert!(env.object_pos()[2] > 0.25);
+}
+
+#[test]
+fn lifting_without_closing_fails() {
+    // The task is not trivially solvable: lifting an open hand leaves the object behind.
+    let mut env = env("gripper", &["claw_left", "claw_right"], &gripper_task(), 7);
+    let o = close_then_lift(&mut env, &["A_claw_left:0"], 1);
+    assert!(!o.success && o.truncated, "{o:?}");
+    assert!(env.object_pos()[2] < 0.06);
+}
+
+#[test]
+fn touch_sensors_respond_and_are_clipped() {
+    let mut task = gripper_task();
+    task.touch.clip = 2.0;
+    let mut env = env("gripper", &["claw_left", "claw_right"], &task, 1);
+    let l = env.layout().clone();
+    let mut obs = vec![0.0; l.n_inputs()];
+    env.reset(&mut obs).unwrap();
+    assert!(obs[3..].iter().all(|&v| v == 0.0), "no touch before closing: {obs:?}");
+    let cl = l.output_index("A_claw_left:+").unwrap();
+    let cr = l.output_index("A_claw_right:+").unwrap();
+    for t in 0..24 {
+        env.step(&[if t % 2 == 0 { cl } else { cr }], &mut obs).unwrap();
+    }
+    let raw = env.sensor("S_left_a_tip").unwrap();
+    assert!(raw > 2.0, "squeezing gives a force above the clip: {raw}");
+    assert!(obs[3..].iter().all(|&v| (0.0..=2.0).contains(&v)));
+    assert!(obs[3..].iter().any(|&v| v == 2.0), "{obs:?}");
+}
+
+#[test]
+fn same_seed_same_trajectory_different_seed_different_start() {
+    let mut task = gripper_task();
+    task.start_height = ValueOrRange::Range([0.10, 0.20]);
+    task.object = ObjectChoice::Many(vec![ObjectSpec::Shape(Shape::Sphere), ObjectSpec::Shape(Shape::Cube)]);
+    let run = |seed: u64| {
+        let mut e = env("gripper", &["claw_left", "claw_right"], &task, seed);
+        let n = e.layout().n_inputs();
+        let mut obs = vec![0.0; n];
+        let mut trace = Vec::new();
+        for ep in 0..3 {
+            e.reset(&mut obs).unwrap();
+            trace.extend_from_slice(&obs);
+            for t in 0..20 {
+                e.step(&[(t * 7 + ep) % 9], &mut obs).unwrap();
+                trace.extend_from_slice(&obs);
+            }
+        }
+        trace
+    };
+    let a = run(11);
+    assert_eq!(a, run(11), "same seed must give identical trajectories");
+    let b = run(12);
+    assert_ne!(a[2], b[2], "different seeds draw different start heights");
+}
+
+#[test]
+fn object_shapes_change_per_episode_without_reloading() {
+    let mut task = Task::default();
+    task.object = ObjectChoice::Many(Shape::ALL.iter().map(|s| ObjectSpec::Shape(*s)).collect());
+    let mut e = env("mpl", &["thumb", "index"], &task, 3);
+    let mut obs = vec![0.0; e.layout().n_inputs()];
+    let mut seen = std::collections::BTreeSet::new();
+    for _ in 0..40 {
+        e.reset(&mut obs).unwrap();
+        let z = e.object_pos()[2];
+        seen.insert(e.object_label());
+        assert!(z > 0.015 && z < 0.04, "object rests on the table: z = {z} for {}", e.object_label());
+    }
+    assert_eq!(seen.len(), 5, "{seen:?}");
+}
+
+#[test]
+fn missing_and_malformed_xml_give_clear_errors() {
+    let e = Model::from_xml_path("models/does_not_exist.xml").unwrap_err();
+    assert!(matches!(e, MjError::MissingFile { .. }));
+    assert!(e.to_string().contains("does_not_exist.xml"));
+    let e = Model::from_xml_str("<mujoco><worldbody><body><geom type='sphere'></body></worldbody></mujoco>").unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.to_lowercase().contains("line"), "MuJoCo's message with a line number: {msg}");
+    let e = Model::from_xml_str("<mujoco><worldbody><geom type='nonsense' size='1'/></worldbody></mujoco>").unwrap_err();
+    assert!(e.to_string().contains("nonsense") || e.to_string().contains("type"), "{e}");
+}
+
+#[test]
+fn unknown_finger_is_a_clear_error() {
+    let hand = Hand::by_name("mpl").unwrap();
+    let e = hand.resolve_fingers(&fingers(&["thumb", "sixth_finger"])).unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.contains("sixth_finger") && msg.contains("middle"), "{msg}");
+    assert_eq!(hand.resolve_fingers(&fingers(&["index_finger", "thumb"])).unwrap(), fingers(&["thumb", "index"]));
+}
+
+#[test]
+fn unknown_joint_in_hand_yaml_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let models = Hand::by_name("gripper").unwrap().model_path;
+    std::fs::copy(&models, dir.path().join("gripper.xml")).unwrap();
+    let text = std::fs::read_to_string(models.with_file_name("gripper.hand.yaml")).unwrap();
+    let bad = text.replacen("joints: [claw_left]", "joints: [claw_lfet]", 1);
+    let p = dir.path().join("bad.hand.yaml");
+    std::fs::write(&p, bad).unwrap();
+    let msg = Hand::load(&p).unwrap_err().to_string();
+    assert!(msg.contains("claw_lfet") && msg.contains("fingers.claw_left.joints"), "{msg}");
+}
+
+#[test]
+fn nan_control_is_refused() {
+    let m = Arc::new(Hand::by_name("gripper").unwrap().load_model().unwrap());
+    let mut d = Data::new(m.clone()).unwrap();
+    let a = m.id(ObjKind::Actuator, "A_claw_left").unwrap();
+    let e = d.set_ctrl(a, f64::NAN).unwrap_err();
+    assert!(e.to_string().contains("A_claw_left"), "{e}");
+    assert_eq!(d.ctrl()[a], 0.0, "the control is unchanged");
+}
+
+#[test]
+fn unknown_names_are_typed_errors() {
+    let m = Hand::by_name("mpl").unwrap().load_model().unwrap();
+    let e = m.id(ObjKind::Sensor, "S_index_nail").unwrap_err();
+    assert_eq!(e, MjError::UnknownName { kind: ObjKind::Sensor, name: "S_index_nail".into() });
+}
