@@ -21,6 +21,12 @@ object_sizes:
   cuboid: [0.03, 0.045, 0.035]
   cylinder: [0.035, 0.04]
 object_density: 300
+# The scripted lift `curriculum env check gripper` runs (and the tests): close, then lift.
+check:
+  fingers: [claw_left, claw_right]
+  close: [A_claw_left, A_claw_right]
+  close_steps: 24
+  task: {object: sphere, start_height: 0.15, goal_height: 0.26, steps: 250}
 fingers:
   claw_left:
     joints: [claw_left]

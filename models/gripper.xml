@@ -6,12 +6,14 @@
      Position actuators, one per joint. Table top at z = 0; the object rests on it. -->
 <mujoco model="gripper">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" integrator="implicit"/>
+  <option timestep="0.002" integrator="Euler"/>
   <size nconmax="200" njmax="600"/>
 
   <default>
     <joint armature="0.005" damping="0.5"/>
-    <geom friction="1 0.01 0.0001" solref="0.004 1" condim="4" rgba="0.6 0.6 0.65 1"/>
+    <!-- Hand geoms (contype 2, conaffinity 1) never collide with each other; they touch the
+         table and the object (contype 1, conaffinity 3). -->
+    <geom contype="2" conaffinity="1" friction="1 0.01 0.0001" solref="0.004 1" condim="4" rgba="0.6 0.6 0.65 1"/>
     <site type="box" rgba="1 0.2 0.2 0.3"/>
     <default class="finger">
       <geom type="capsule" size="0.008" mass="0.01"/>
@@ -23,7 +25,7 @@
 
   <worldbody>
     <light pos="0 0 1.5" dir="0 0 -1"/>
-    <geom name="table" type="box" size="0.5 0.5 0.02" pos="0 0 -0.02" rgba="0.55 0.4 0.3 1"/>
+    <geom name="table" contype="1" conaffinity="3" type="box" size="0.5 0.5 0.02" pos="0 0 -0.02" rgba="0.55 0.4 0.3 1"/>
 
     <body name="arm" pos="0 0 0">
       <joint name="arm_x" type="slide" axis="1 0 0" range="-0.2 0.2" damping="20"/>
@@ -63,7 +65,7 @@
 
     <body name="object" pos="0 0 0.04">
       <freejoint name="object"/>
-      <geom name="object" type="sphere" size="0.04" density="300" rgba="0.2 0.5 0.9 1" friction="1 0.02 0.0002"/>
+      <geom name="object" contype="1" conaffinity="3" type="sphere" size="0.04" density="300" rgba="0.2 0.5 0.9 1" friction="1 0.02 0.0002"/>
     </body>
   </worldbody>
 

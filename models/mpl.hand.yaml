@@ -30,6 +30,12 @@ object_sizes:
   cuboid: [0.02, 0.03, 0.025]
   cylinder: [0.024, 0.03]
 object_density: 300
+# The scripted lift `curriculum env check mpl` runs (and the tests): close, then lift.
+check:
+  fingers: [thumb, index]
+  close: [A_index_MCP, A_thumb_MCP, A_thumb_PIP]
+  close_steps: 30
+  task: {object: cube, start_height: 0.17, goal_height: 0.25, steps: 500}
 fingers:
   thumb:
     joints: [thumb_ABD, thumb_MCP, thumb_PIP, thumb_DIP]

@@ -7,12 +7,14 @@
      Table top at z = 0; the object rests on it at the origin, between thumb and index. -->
 <mujoco model="mpl_hand">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" integrator="implicit"/>
+  <option timestep="0.002" integrator="Euler"/>
   <size nconmax="300" njmax="1000"/>
 
   <default>
     <joint armature="0.01" damping="0.2"/>
-    <geom friction="1 0.01 0.0001" condim="4" solref="0.004 1" density="1000" rgba="0.75 0.75 0.78 1"/>
+    <!-- Hand geoms (contype 2, conaffinity 1) never collide with each other; they touch the
+         table and the object (contype 1, conaffinity 3). -->
+    <geom contype="2" conaffinity="1" friction="1 0.01 0.0001" condim="4" solref="0.004 1" density="1000" rgba="0.75 0.75 0.78 1"/>
     <site type="box" rgba="1 0.2 0.2 0.25"/>
     <position kp="10"/>
     <default class="flex">
@@ -28,7 +30,7 @@
 
   <worldbody>
     <light pos="0 0 1.5" dir="0 0 -1"/>
-    <geom name="table" type="box" size="0.5 0.5 0.02" pos="0 0 -0.02" rgba="0.55 0.4 0.3 1"/>
+    <geom name="table" contype="1" conaffinity="3" type="box" size="0.5 0.5 0.02" pos="0 0 -0.02" rgba="0.55 0.4 0.3 1"/>
 
     <body name="arm" pos="-0.045 -0.03 0">
       <joint name="arm_x" type="slide" axis="1 0 0" range="-0.2 0.2" damping="20"/>
@@ -132,7 +134,7 @@
 
     <body name="object" pos="0 0 0.025">
       <freejoint name="object"/>
-      <geom name="object" type="box" size="0.025 0.025 0.025" density="300" rgba="0.2 0.5 0.9 1" friction="1 0.02 0.0002"/>
+      <geom name="object" contype="1" conaffinity="3" type="box" size="0.025 0.025 0.025" density="300" rgba="0.2 0.5 0.9 1" friction="1 0.02 0.0002"/>
     </body>
   </worldbody>
 

@@ -71,8 +71,22 @@ pub struct HandSpec {
     pub object_sizes: BTreeMap<crate::env::task::Shape, Vec<f64>>,
     /// Object density (kg/m^3) unless the task says otherwise.
     pub object_density: f64,
+    /// A scripted open-loop check that proves the task is physically solvable.
+    pub check: ScriptedCheck,
     /// Finger name -> finger. Kept in file order (the Layout order).
     pub fingers: indexmap_lite::OrderedMap<Finger>,
+}
+
+/// `curriculum env check`'s scripted lift: with `fingers` enabled on `task`, step the
+/// `+` op of each `close` actuator in turn for `close_steps` steps, then raise the arm.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ScriptedCheck {
+    pub fingers: Vec<String>,
+    pub close: Vec<String>,
+    pub close_steps: usize,
+    #[serde(default)]
+    pub task: crate::env::Task,
 }
 
 /// A loaded, validated hand.
@@ -202,6 +216,9 @@ impl Hand {
         want(ObjKind::Joint, &s.object.joint, "object.joint".into());
         for t in &s.other_touch {
             want(ObjKind::Sensor, t, "other_touch".into());
+        }
+        for a in &s.check.close {
+            want(ObjKind::Actuator, a, "check.close".into());
         }
         for j in s.preshape.keys() {
             want(ObjKind::Joint, j, "preshape".into());

@@ -6,6 +6,9 @@
 #![deny(unsafe_code)]
 
 pub mod agent;
+pub mod bench;
+pub mod cli;
+pub mod commands;
 pub mod env;
 pub mod hand;
 pub mod layout;

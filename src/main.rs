@@ -1,3 +1,15 @@
+//! `curriculum`: parse -> plan -> run -> exit code.
+use clap::Parser;
+use curriculum::cli::Cli;
+
 fn main() {
-    println!("curriculum (being written)");
+    let cli = Cli::parse();
+    let code = match curriculum::commands::run(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            e.downcast_ref::<curriculum::commands::Exit>().map(|x| x.0).unwrap_or(1)
+        }
+    };
+    std::process::exit(code);
 }

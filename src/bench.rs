@@ -1,0 +1,106 @@
+//! `curriculum bench`: measured figures for docs/performance.md. Never used by tests.
+use crate::env::{step_all, Env, GraspEnv, Task};
+use crate::hand::Hand;
+use crate::mujoco::Data;
+use rand::{Rng, SeedableRng};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// One measured figure.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    pub name: String,
+    pub value: f64,
+    pub unit: &'static str,
+}
+
+impl std::fmt::Display for Figure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:<52} {:>14.1} {}", self.name, self.value, self.unit)
+    }
+}
+
+fn hand_setup(name: &str) -> anyhow::Result<(Hand, Vec<String>, Task)> {
+    let hand = Hand::by_name(name)?;
+    Ok(match name {
+        "gripper" => {
+            let task = Task {
+                object: crate::env::task::ObjectChoice::One(crate::env::task::ObjectSpec::Shape(
+                    crate::env::task::Shape::Sphere,
+                )),
+                start_height: crate::env::task::ValueOrRange::Value(0.15),
+                goal_height: 0.26,
+                steps: 250,
+                ..Task::default()
+            };
+            (hand, vec!["claw_left".into(), "claw_right".into()], task)
+        }
+        _ => (hand, vec!["thumb".into(), "index".into()], Task::default()),
+    })
+}
+
+/// Raw physics and env throughput. `seconds` per measurement.
+pub fn bench_env(seconds: f64, threads: usize) -> anyhow::Result<Vec<Figure>> {
+    let mut out = Vec::new();
+    for name in ["gripper", "mpl"] {
+        let (hand, fingers, task) = hand_setup(name)?;
+        let model = Arc::new(hand.load_model()?);
+        // Raw mj_step with the hand closing on the object (contacts active).
+        let mut env = GraspEnv::new(&hand, model.clone(), &fingers, &task, 1)?;
+        let mut obs = vec![0.0; env.layout().n_inputs()];
+        env.reset(&mut obs)?;
+        let mut d = Data::new(model.clone())?;
+        d.qpos_mut().copy_from_slice(env.data().qpos());
+        d.forward()?;
+        let t0 = Instant::now();
+        let mut n = 0usize;
+        while t0.elapsed().as_secs_f64() < seconds {
+            d.step_n(100)?;
+            n += 100;
+            if d.time() > 5.0 {
+                d.qpos_mut().copy_from_slice(env.data().qpos());
+                d.qvel_mut().iter_mut().for_each(|v| *v = 0.0);
+            }
+        }
+        out.push(Figure {
+            name: format!("{name}: mj_step, 1 thread"),
+            value: n as f64 / t0.elapsed().as_secs_f64(),
+            unit: "steps/s",
+        });
+        // Env steps (substeps physics steps each) with random actions.
+        for k in [1usize, threads.max(2)] {
+            let mut envs: Vec<GraspEnv> = (0..k)
+                .map(|i| GraspEnv::new(&hand, model.clone(), &fingers, &task, i as u64))
+                .collect::<Result<_, _>>()?;
+            let n_in = envs[0].layout().n_inputs();
+            let n_out = envs[0].layout().n_outputs();
+            let mut obs = vec![0.0; k * n_in];
+            for (e, o) in envs.iter_mut().zip(obs.chunks_mut(n_in)) {
+                e.reset(o)?;
+            }
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+            let t0 = Instant::now();
+            let mut steps = 0usize;
+            while t0.elapsed().as_secs_f64() < seconds {
+                let acts: Vec<Vec<usize>> = (0..k).map(|_| vec![rng.gen_range(0..n_out)]).collect();
+                let res = step_all(&mut envs, &acts, &mut obs, k.min(threads));
+                for (i, r) in res.into_iter().enumerate() {
+                    if r?.done() {
+                        envs[i].reset(&mut obs[i * n_in..(i + 1) * n_in])?;
+                    }
+                }
+                steps += k;
+            }
+            out.push(Figure {
+                name: format!(
+                    "{name}: env steps ({} substeps), {k} env(s), {} thread(s)",
+                    task.substeps,
+                    k.min(threads)
+                ),
+                value: steps as f64 / t0.elapsed().as_secs_f64(),
+                unit: "steps/s",
+            });
+        }
+    }
+    Ok(out)
+}
