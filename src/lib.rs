@@ -7,6 +7,7 @@
 
 pub mod agent;
 pub mod bench;
+pub mod checkpoint;
 pub mod cli;
 pub mod commands;
 pub mod env;
@@ -16,3 +17,4 @@ pub mod layout;
 pub mod mujoco;
 pub mod nn;
 pub mod replay;
+pub mod surgery;
