@@ -16,6 +16,10 @@ pub enum Command {
         #[command(subcommand)]
         command: EnvCommand,
     },
+    /// Network surgery: add/remove fingers or widen layers; writes a new checkpoint.
+    Graft(GraftArgs),
+    /// Show a checkpoint (layout, lineage, tensors) or a curriculum folder (stages).
+    Inspect(InspectArgs),
     /// Measure speed (physics, env, agent) for docs/performance.md.
     Bench {
         /// What to measure: env, agent or all.
@@ -28,6 +32,46 @@ pub enum Command {
         #[arg(long, default_value_t = 2)]
         threads: usize,
     },
+}
+
+#[derive(Debug, clap::Args)]
+pub struct GraftArgs {
+    /// The checkpoint to graft (never modified).
+    #[arg(long = "from")]
+    pub from: PathBuf,
+    /// Finger to add (`middle_finger` = `middle`); repeatable.
+    #[arg(long)]
+    pub add: Vec<String>,
+    /// Finger to remove; repeatable.
+    #[arg(long)]
+    pub remove: Vec<String>,
+    /// How new weights start: copy (the study's), zero (function-preserving), split (Net2Net).
+    #[arg(long, default_value = "copy")]
+    pub init: String,
+    /// Widen a hidden layer: LAYER=SIZE (0-based hidden layer index); repeatable.
+    #[arg(long)]
+    pub widen: Vec<String>,
+    /// Output path (default: next to the input, with the graft in its name).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Overwrite an existing output file (never the input).
+    #[arg(long)]
+    pub force: bool,
+    /// Seed for Net2WiderNet's unit choice.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct InspectArgs {
+    /// A checkpoint file, or a curriculum's checkpoint folder.
+    pub target: PathBuf,
+    /// Compare with another checkpoint.
+    #[arg(long)]
+    pub diff: Option<PathBuf>,
+    /// Machine-readable output.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Subcommand)]

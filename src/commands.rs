@@ -1,19 +1,30 @@
 //! What each CLI command does (kept out of main.rs so it stays a few lines).
-use crate::cli::{Cli, Command, EnvCommand};
+use crate::checkpoint::{file_hash, Checkpoint};
+use crate::cli::{Cli, Command, EnvCommand, GraftArgs, InspectArgs};
 use crate::hand::Hand;
 use crate::mujoco::{Data, Model};
 use anyhow::Context;
 use std::path::Path;
 use std::sync::Arc;
 
-/// An error that carries its exit code (2 = bad input).
+/// Turn a user-input error into exit code 2 with its message.
+pub fn bad_input(e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::Error::new(Exit { code: 2, message: e.to_string() })
+}
+
+/// An error that carries its exit code (2 = bad input, 130 = interrupted).
 #[derive(Debug, thiserror::Error)]
-#[error("exit {0}")]
-pub struct Exit(pub i32);
+#[error("{message}")]
+pub struct Exit {
+    pub code: i32,
+    pub message: String,
+}
 
 pub fn run(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
         Command::Env { command: EnvCommand::Check { target } } => env_check(&target),
+        Command::Graft(a) => graft(&a),
+        Command::Inspect(a) => inspect(&a),
         Command::Bench { what, seconds, threads } => bench(&what, seconds, threads),
     }
 }
@@ -84,6 +95,134 @@ fn bench(what: &str, seconds: f64, threads: usize) -> anyhow::Result<i32> {
     }
     if !["env", "agent", "all"].contains(&what) {
         anyhow::bail!("bench: unknown target `{what}` (env, agent, all)");
+    }
+    Ok(0)
+}
+
+fn graft(a: &GraftArgs) -> anyhow::Result<i32> {
+    use crate::surgery::{apply, Init, Plan};
+    let init: Init = a.init.parse().map_err(bad_input)?;
+    let mut widen = Vec::new();
+    for w in &a.widen {
+        let parsed = w
+            .split_once('=')
+            .and_then(|(l, s)| Some((l.trim().parse::<usize>().ok()?, s.trim().parse::<usize>().ok()?)));
+        match parsed {
+            Some(p) => widen.push(p),
+            None => return Err(bad_input(format!("--widen `{w}`: expected LAYER=SIZE, e.g. 0=2048"))),
+        }
+    }
+    if a.add.is_empty() && a.remove.is_empty() && widen.is_empty() {
+        return Err(bad_input("graft: nothing to do (give --add, --remove or --widen)"));
+    }
+    let ck = Checkpoint::load(&a.from).map_err(bad_input)?;
+    let hand = Hand::by_name(&ck.meta.hand).map_err(bad_input)?;
+    let parent_hash = file_hash(&a.from).map_err(bad_input)?;
+    let plan = Plan {
+        add: a.add.clone(),
+        remove: a.remove.clone(),
+        init,
+        widen: widen.clone(),
+        seed: a.seed,
+        by: "graft".into(),
+        parent_hash: Some(parent_hash),
+    };
+    let out_ck = apply(&ck, &hand, &plan).map_err(|e| bad_input(format!("{}: {e}", a.from.display())))?;
+    let out = match &a.out {
+        Some(p) => p.clone(),
+        None => {
+            let stem = a.from.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let mut tag = String::new();
+            for f in &a.add {
+                tag.push_str(&format!("+{}", crate::hand::normalise_finger(f)));
+            }
+            for f in &a.remove {
+                tag.push_str(&format!("-{}", crate::hand::normalise_finger(f)));
+            }
+            for (l, z) in &widen {
+                tag.push_str(&format!("+w{l}x{z}"));
+            }
+            a.from.with_file_name(format!("{stem}{tag}.safetensors"))
+        }
+    };
+    let same = |x: &Path, y: &Path| match (x.canonicalize(), y.canonicalize()) {
+        (Ok(p), Ok(q)) => p == q,
+        _ => false,
+    };
+    if same(&out, &a.from) {
+        return Err(bad_input(format!("{}: graft never overwrites its input; give another --out", out.display())));
+    }
+    out_ck.save(&out, a.force).map_err(bad_input)?;
+    let (lo, ln) = (&ck.meta.layout, &out_ck.meta.layout);
+    println!("grafted {} -> {}", a.from.display(), out.display());
+    for e in &out_ck.meta.lineage[ck.meta.lineage.len()..] {
+        match e.op.as_str() {
+            "add" => {
+                println!(
+                    "  add {} (init {}), copied from {}:",
+                    e.finger.as_deref().unwrap_or("?"),
+                    e.init.as_deref().unwrap_or("?"),
+                    e.neighbour.as_deref().unwrap_or("?")
+                );
+                let mut t = crate::inspect::Table::new(&["new", "from"]);
+                for (n, o) in &e.map {
+                    t.row(vec![n.clone(), o.clone()]);
+                }
+                let fresh: Vec<&String> = ln
+                    .inputs
+                    .iter()
+                    .chain(&ln.outputs)
+                    .filter(|n| lo.input_index(n).is_none() && lo.output_index(n).is_none() && !e.map.contains_key(*n))
+                    .collect();
+                for n in fresh {
+                    t.row(vec![n.clone(), "(zeros: no counterpart)".into()]);
+                }
+                println!("{}", t.render("    "));
+            }
+            "remove" => println!("  remove {}", e.finger.as_deref().unwrap_or("?")),
+            _ => println!("  widen hidden layer {} to {} units (Net2WiderNet)", e.layer.unwrap_or(0), e.size.unwrap_or(0)),
+        }
+    }
+    println!(
+        "  layout {} -> {} inputs, {} -> {} outputs; hidden {:?} -> {:?}",
+        lo.n_inputs(),
+        ln.n_inputs(),
+        lo.n_outputs(),
+        ln.n_outputs(),
+        ck.meta.hidden,
+        out_ck.meta.hidden
+    );
+    Ok(0)
+}
+
+fn inspect(a: &InspectArgs) -> anyhow::Result<i32> {
+    if a.target.is_dir() {
+        return crate::pipeline::inspect_dir(&a.target, a.json);
+    }
+    let ck = Checkpoint::load(&a.target).map_err(bad_input)?;
+    let hash = file_hash(&a.target).map_err(bad_input)?;
+    let name = a.target.display().to_string();
+    if let Some(b) = &a.diff {
+        let other = Checkpoint::load(b).map_err(bad_input)?;
+        let d = crate::inspect::diff(&ck, &other);
+        if a.json {
+            println!(
+                "{}",
+                serde_json::json!({
+                    "inputs_added": d.inputs_added, "inputs_removed": d.inputs_removed,
+                    "outputs_added": d.outputs_added, "outputs_removed": d.outputs_removed,
+                    "layers": d.layers.iter().map(|(i, n, w, bb)| serde_json::json!({"layer": i, "shared": n, "max_dw": w, "max_db": bb})).collect::<Vec<_>>(),
+                })
+            );
+        } else {
+            print!("{}", crate::inspect::render_diff(&d, &name, &b.display().to_string()));
+        }
+        return Ok(0);
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&crate::inspect::json(&ck, &name, &hash))?);
+    } else {
+        print!("{}", crate::inspect::render(&ck, &name, &hash));
     }
     Ok(0)
 }

@@ -12,9 +12,11 @@ pub mod cli;
 pub mod commands;
 pub mod env;
 pub mod hand;
+pub mod inspect;
 pub mod layout;
 #[allow(unsafe_code)]
 pub mod mujoco;
 pub mod nn;
+pub mod pipeline;
 pub mod replay;
 pub mod surgery;
