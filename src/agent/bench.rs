@@ -1,0 +1,1 @@
+pub fn bench_agent() -> Vec<String> { vec![] }

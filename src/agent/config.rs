@@ -1,0 +1,353 @@
+//! `agent:` configuration: plain serde structs, every field defaulted (the study's E1
+//! defaults) so a partial YAML map merges, unknown keys rejected.
+use crate::layout::Layout;
+use crate::nn::{AdamConfig, Loss};
+use crate::replay::ReplayConfig;
+use serde::{Deserialize, Serialize};
+
+/// A configuration error naming the key path, e.g. `agent.replay.alpha: must be >= 0 (got -1)`.
+#[derive(Debug, Clone, thiserror::Error, PartialEq)]
+#[error("{path}: {msg}")]
+pub struct ConfigError {
+    pub path: String,
+    pub msg: String,
+}
+
+fn err(path: impl Into<String>, msg: impl Into<String>) -> ConfigError {
+    ConfigError {
+        path: path.into(),
+        msg: msg.into(),
+    }
+}
+
+/// How actions are chosen from the Q-vector.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ActionMode {
+    /// One argmax over all outputs: one actuator moves per step.
+    #[default]
+    Single,
+    /// One argmax inside each actuator group: every actuator moves each step.
+    Simultaneous,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Decay {
+    /// ε = start + (end - start)·min(1, episode / over_episodes)
+    #[default]
+    Linear,
+    /// ε = start·(end/start)^min(1, episode / over_episodes)  (reaches `end` at over_episodes)
+    Exponential,
+}
+
+/// A fully resolved ε schedule over episodes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EpsilonSchedule {
+    pub start: f64,
+    pub end: f64,
+    pub decay: Decay,
+    pub over_episodes: u64,
+}
+
+impl EpsilonSchedule {
+    /// ε at (0-based) `episode`.
+    pub fn value(&self, episode: u64) -> f64 {
+        let f = if self.over_episodes == 0 {
+            1.0
+        } else {
+            (episode as f64 / self.over_episodes as f64).min(1.0)
+        };
+        match self.decay {
+            Decay::Linear => self.start + (self.end - self.start) * f,
+            Decay::Exponential => {
+                if self.start <= 0.0 {
+                    0.0
+                } else {
+                    self.start * (self.end / self.start).powf(f)
+                }
+            }
+        }
+    }
+}
+
+/// One `per_actuator` entry: a number (that actuator's start ε) or a partial schedule map
+/// (missing keys come from the shared schedule).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ActuatorEpsilon {
+    Start(f64),
+    Schedule(EpsilonOverride),
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EpsilonOverride {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub end: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub decay: Option<Decay>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub over_episodes: Option<u64>,
+}
+
+/// `agent.epsilon`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EpsilonConfig {
+    pub start: f64,
+    pub end: f64,
+    pub decay: Decay,
+    pub over_episodes: u64,
+    /// One entry per actuator in Layout order (the study's per-actuator ε).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub per_actuator: Option<Vec<ActuatorEpsilon>>,
+}
+
+impl Default for EpsilonConfig {
+    fn default() -> Self {
+        EpsilonConfig {
+            start: 1.0,
+            end: 0.01,
+            decay: Decay::Linear,
+            over_episodes: 3000,
+            per_actuator: None,
+        }
+    }
+}
+
+impl EpsilonConfig {
+    pub fn shared(&self) -> EpsilonSchedule {
+        EpsilonSchedule {
+            start: self.start,
+            end: self.end,
+            decay: self.decay,
+            over_episodes: self.over_episodes,
+        }
+    }
+    /// One schedule per actuator.
+    pub fn schedules(&self, n_actuators: usize) -> Vec<EpsilonSchedule> {
+        let s = self.shared();
+        match &self.per_actuator {
+            None => vec![s; n_actuators],
+            Some(list) => list
+                .iter()
+                .map(|e| match e {
+                    ActuatorEpsilon::Start(x) => EpsilonSchedule { start: *x, ..s },
+                    ActuatorEpsilon::Schedule(o) => EpsilonSchedule {
+                        start: o.start.unwrap_or(s.start),
+                        end: o.end.unwrap_or(s.end),
+                        decay: o.decay.unwrap_or(s.decay),
+                        over_episodes: o.over_episodes.unwrap_or(s.over_episodes),
+                    },
+                })
+                .collect(),
+        }
+    }
+}
+
+/// `agent:` — the DDQN agent.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AgentConfig {
+    /// Hidden layer sizes (ReLU).
+    pub hidden: Vec<usize>,
+    /// Adam learning rate.
+    pub lr: f64,
+    pub adam_beta1: f64,
+    pub adam_beta2: f64,
+    pub adam_eps: f64,
+    /// Discount γ.
+    pub gamma: f64,
+    /// Minibatch size.
+    pub batch: usize,
+    pub replay: ReplayConfig,
+    /// Env steps per learning update.
+    pub replay_period: u64,
+    /// Hard target copy every this many updates.
+    pub target_update: u64,
+    /// No learning before this many env steps.
+    pub learning_starts: u64,
+    pub epsilon: EpsilonConfig,
+    pub mode: ActionMode,
+    pub loss: Loss,
+    /// Clip the global gradient L2 norm to this value.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grad_clip: Option<f64>,
+}
+
+impl Default for AgentConfig {
+    fn default() -> Self {
+        let adam = AdamConfig::default();
+        AgentConfig {
+            hidden: vec![1024, 512],
+            lr: 1e-4,
+            adam_beta1: adam.beta1,
+            adam_beta2: adam.beta2,
+            adam_eps: adam.eps,
+            gamma: 0.99,
+            batch: 64,
+            replay: ReplayConfig::default(),
+            replay_period: 4,
+            target_update: 1000,
+            learning_starts: 1000,
+            epsilon: EpsilonConfig::default(),
+            mode: ActionMode::Single,
+            loss: Loss::Mse,
+            grad_clip: None,
+        }
+    }
+}
+
+fn in_unit(path: &str, x: f64) -> Result<(), ConfigError> {
+    if !(0.0..=1.0).contains(&x) {
+        return Err(err(path, format!("must be in [0, 1] (got {x})")));
+    }
+    Ok(())
+}
+
+fn check_schedule(path: &str, s: &EpsilonSchedule, fields: &[&str]) -> Result<(), ConfigError> {
+    let has = |f: &str| fields.contains(&f);
+    if has("start") {
+        in_unit(&format!("{path}.start"), s.start)?;
+    }
+    if has("end") {
+        in_unit(&format!("{path}.end"), s.end)?;
+    }
+    if has("over_episodes") && s.over_episodes == 0 {
+        return Err(err(format!("{path}.over_episodes"), "must be >= 1 (got 0)"));
+    }
+    if s.decay == Decay::Exponential && s.end <= 0.0 && s.start > 0.0 {
+        return Err(err(
+            format!("{path}.end"),
+            format!("exponential decay needs end > 0 (got {})", s.end),
+        ));
+    }
+    Ok(())
+}
+
+impl AgentConfig {
+    pub fn adam(&self) -> AdamConfig {
+        AdamConfig {
+            lr: self.lr,
+            beta1: self.adam_beta1,
+            beta2: self.adam_beta2,
+            eps: self.adam_eps,
+        }
+    }
+
+    /// Layer sizes `[inputs, hidden.., outputs]` for `layout`.
+    pub fn sizes(&self, layout: &Layout) -> Vec<usize> {
+        let mut s = vec![layout.n_inputs()];
+        s.extend(&self.hidden);
+        s.push(layout.n_outputs());
+        s
+    }
+
+    /// Validate against `layout`; errors name the key under `agent.`.
+    pub fn validate(&self, layout: &Layout) -> Result<(), ConfigError> {
+        self.validate_at("agent", layout)
+    }
+
+    /// Same as [`validate`](Self::validate) with a custom key prefix (e.g.
+    /// `stages.two_finger.agent`).
+    pub fn validate_at(&self, p: &str, layout: &Layout) -> Result<(), ConfigError> {
+        if layout.n_inputs() == 0 {
+            return Err(err(p, "the layout has no inputs"));
+        }
+        if layout.n_outputs() == 0 || layout.n_outputs() > u16::MAX as usize {
+            return Err(err(p, format!("the layout has {} outputs", layout.n_outputs())));
+        }
+        if self.hidden.is_empty() {
+            return Err(err(format!("{p}.hidden"), "needs at least one hidden layer (got [])"));
+        }
+        for (i, &h) in self.hidden.iter().enumerate() {
+            if h == 0 {
+                return Err(err(format!("{p}.hidden[{i}]"), "must be > 0 (got 0)"));
+            }
+        }
+        if !(self.lr > 0.0 && self.lr.is_finite()) {
+            return Err(err(format!("{p}.lr"), format!("must be > 0 (got {})", self.lr)));
+        }
+        for (k, v) in [("adam_beta1", self.adam_beta1), ("adam_beta2", self.adam_beta2)] {
+            if !(0.0..1.0).contains(&v) {
+                return Err(err(format!("{p}.{k}"), format!("must be in [0, 1) (got {v})")));
+            }
+        }
+        if !(self.adam_eps > 0.0) {
+            return Err(err(format!("{p}.adam_eps"), format!("must be > 0 (got {})", self.adam_eps)));
+        }
+        in_unit(&format!("{p}.gamma"), self.gamma)?;
+        let r = &self.replay;
+        if r.capacity == 0 {
+            return Err(err(format!("{p}.replay.capacity"), "must be > 0 (got 0)"));
+        }
+        if self.batch == 0 {
+            return Err(err(format!("{p}.batch"), "must be > 0 (got 0)"));
+        }
+        if self.batch > r.capacity {
+            return Err(err(
+                format!("{p}.batch"),
+                format!("must be <= replay.capacity {} (got {})", r.capacity, self.batch),
+            ));
+        }
+        if !(r.alpha >= 0.0 && r.alpha.is_finite()) {
+            return Err(err(format!("{p}.replay.alpha"), format!("must be >= 0 (got {})", r.alpha)));
+        }
+        in_unit(&format!("{p}.replay.beta0"), r.beta0)?;
+        if !(r.eps > 0.0 && r.eps.is_finite()) {
+            return Err(err(format!("{p}.replay.eps"), format!("must be > 0 (got {})", r.eps)));
+        }
+        if self.replay_period == 0 {
+            return Err(err(format!("{p}.replay_period"), "must be >= 1 (got 0)"));
+        }
+        if self.target_update == 0 {
+            return Err(err(format!("{p}.target_update"), "must be >= 1 (got 0)"));
+        }
+        if let Some(c) = self.grad_clip {
+            if !(c > 0.0 && c.is_finite()) {
+                return Err(err(format!("{p}.grad_clip"), format!("must be > 0 (got {c})")));
+            }
+        }
+        let e = &self.epsilon;
+        check_schedule(&format!("{p}.epsilon"), &e.shared(), &["start", "end", "over_episodes"])?;
+        if let Some(list) = &e.per_actuator {
+            let names = layout.actuators();
+            if list.len() != names.len() {
+                return Err(err(
+                    format!("{p}.epsilon.per_actuator"),
+                    format!(
+                        "expected {} entries, one per actuator ({}), got {}",
+                        names.len(),
+                        names.join(", "),
+                        list.len()
+                    ),
+                ));
+            }
+            for (i, (entry, s)) in list.iter().zip(e.schedules(names.len())).enumerate() {
+                let path = format!("{p}.epsilon.per_actuator[{i}]");
+                match entry {
+                    ActuatorEpsilon::Start(x) => {
+                        in_unit(&path, *x).map_err(|e| err(e.path, format!("{} ({})", e.msg, names[i])))?
+                    }
+                    ActuatorEpsilon::Schedule(o) => {
+                        let mut fields = vec![];
+                        if o.start.is_some() {
+                            fields.push("start");
+                        }
+                        if o.end.is_some() {
+                            fields.push("end");
+                        }
+                        if o.over_episodes.is_some() {
+                            fields.push("over_episodes");
+                        }
+                        check_schedule(&path, &s, &fields)?;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}

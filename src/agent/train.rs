@@ -1,0 +1,268 @@
+//! The training driver: k envs stepped together (one batched forward pass to act,
+//! `env::step_all` to step), transitions stored, learning when due, one callback per
+//! finished episode that can stop the run.
+use super::Agent;
+use crate::env::{step_all, Env, EnvError, StepOutcome};
+use crate::replay::Transition;
+use serde::{Deserialize, Serialize};
+
+/// What the per-episode callback returns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Control {
+    Continue,
+    /// Stop now (e.g. `until` reached, Ctrl-C); episodes still running are dropped.
+    Stop,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TrainOptions {
+    /// Index of the first episode to run (resume: the ε schedule and β continue from here).
+    pub first_episode: u64,
+    /// One past the last episode of the stage (β reaches 1 here).
+    pub end_episode: u64,
+    /// Threads for stepping envs (1 = sequential).
+    pub threads: usize,
+}
+
+/// Metrics of one finished episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeMetrics {
+    pub episode: u64,
+    /// Which env ran it.
+    pub env: usize,
+    pub total_reward: f64,
+    pub success: bool,
+    pub length: u64,
+    /// Mean over the episode's steps of max_a Q(s, a) (see [`super::Acted::max_q`]).
+    pub mean_max_q: f64,
+    /// Mean of the per-actuator ε used in this episode.
+    pub epsilon: f64,
+    /// Mean loss of the updates during this episode's steps (NaN when none).
+    pub mean_loss: f64,
+    /// Agent env steps so far (all envs).
+    pub steps: u64,
+    pub updates: u64,
+    /// The episode ended on an unstable simulation step (not stored).
+    pub unstable: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TrainSummary {
+    /// The next episode index to run (resume point).
+    pub next_episode: u64,
+    pub episodes_finished: u64,
+    pub steps: u64,
+    pub updates: u64,
+    pub stopped: bool,
+}
+
+struct Running {
+    episode: u64,
+    eps: Vec<f64>,
+    reward: f64,
+    length: u64,
+    max_q: f64,
+    loss: f64,
+    n_loss: u64,
+}
+
+fn step_subset<E: Env>(
+    envs: &mut [E],
+    active: &[usize],
+    actions: &[Vec<usize>],
+    next: &mut [f32],
+    n_in: usize,
+    threads: usize,
+) -> Vec<Result<StepOutcome, EnvError>> {
+    if active.len() == envs.len() {
+        return step_all(envs, actions, next, threads);
+    }
+    // Tail of the run (some envs finished): step the rest one by one.
+    active
+        .iter()
+        .zip(actions)
+        .map(|(&i, a)| envs[i].step(a, &mut next[i * n_in..(i + 1) * n_in]))
+        .collect()
+}
+
+/// Train `agent` on `envs` for episodes `first_episode..end_episode`.
+///
+/// Per env step: one batched ε-greedy forward pass over the active envs, a step of every
+/// active env, and for each env in index order: store the transition (unless the step
+/// was `unstable`: then the episode ends and nothing is stored), learn when due, and on
+/// episode end call `on_episode` and start the env's next episode. The result is the same
+/// for any `threads`.
+pub fn train<E: Env>(
+    agent: &mut Agent,
+    envs: &mut [E],
+    opts: &TrainOptions,
+    mut on_episode: impl FnMut(&EpisodeMetrics) -> Control,
+) -> Result<TrainSummary, EnvError> {
+    let k = envs.len();
+    let n_in = agent.layout().n_inputs();
+    let mut obs = vec![0f32; k * n_in];
+    let mut next = vec![0f32; k * n_in];
+    let mut running: Vec<Option<Running>> = (0..k).map(|_| None).collect();
+    let mut next_ep = opts.first_episode;
+    let mut finished = 0;
+    let end = opts.end_episode.max(1);
+    let start = |agent: &Agent, ep: u64| Running {
+        episode: ep,
+        eps: agent.epsilons(ep),
+        reward: 0.0,
+        length: 0,
+        max_q: 0.0,
+        loss: 0.0,
+        n_loss: 0,
+    };
+    for (i, env) in envs.iter_mut().enumerate() {
+        if next_ep < opts.end_episode {
+            env.reset(&mut obs[i * n_in..(i + 1) * n_in])?;
+            running[i] = Some(start(agent, next_ep));
+            next_ep += 1;
+        }
+    }
+    let summary = |agent: &Agent, next_ep, finished, stopped| TrainSummary {
+        next_episode: next_ep,
+        episodes_finished: finished,
+        steps: agent.counters().steps,
+        updates: agent.counters().updates,
+        stopped,
+    };
+    loop {
+        let active: Vec<usize> = (0..k).filter(|&i| running[i].is_some()).collect();
+        if active.is_empty() {
+            return Ok(summary(agent, next_ep, finished, false));
+        }
+        let mut batch_obs = Vec::with_capacity(active.len() * n_in);
+        let mut eps = Vec::with_capacity(active.len());
+        for &i in &active {
+            batch_obs.extend_from_slice(&obs[i * n_in..(i + 1) * n_in]);
+            eps.push(running[i].as_ref().map(|r| r.eps.clone()).unwrap_or_default());
+        }
+        let acted = agent.act(&batch_obs, Some(&eps));
+        let results = step_subset(envs, &active, &acted.actions, &mut next, n_in, opts.threads);
+        for (j, (&i, res)) in active.iter().zip(results).enumerate() {
+            let out = res?;
+            let run = running[i].as_mut().expect("active env has an episode");
+            run.length += 1;
+            run.reward += out.reward as f64;
+            run.max_q += acted.max_q[j] as f64;
+            let (o, nx) = (&obs[i * n_in..(i + 1) * n_in], &next[i * n_in..(i + 1) * n_in]);
+            if out.unstable {
+                agent.count_step();
+            } else {
+                let beta = agent.config().replay.beta(run.episode as f64 / end as f64);
+                let t = Transition {
+                    obs: o,
+                    actions: &acted.actions[j],
+                    reward: out.reward,
+                    next_obs: nx,
+                    terminated: out.terminated,
+                };
+                if let Some(l) = agent.observe(&t, beta) {
+                    run.loss += l as f64;
+                    run.n_loss += 1;
+                }
+            }
+            obs[i * n_in..(i + 1) * n_in].copy_from_slice(&next[i * n_in..(i + 1) * n_in]);
+            if out.done() || out.unstable {
+                let run = running[i].take().expect("active env has an episode");
+                finished += 1;
+                let c = agent.counters();
+                let m = EpisodeMetrics {
+                    episode: run.episode,
+                    env: i,
+                    total_reward: run.reward,
+                    success: out.success,
+                    length: run.length,
+                    mean_max_q: run.max_q / run.length as f64,
+                    epsilon: run.eps.iter().sum::<f64>() / run.eps.len().max(1) as f64,
+                    mean_loss: if run.n_loss > 0 {
+                        run.loss / run.n_loss as f64
+                    } else {
+                        f64::NAN
+                    },
+                    steps: c.steps,
+                    updates: c.updates,
+                    unstable: out.unstable,
+                };
+                if on_episode(&m) == Control::Stop {
+                    return Ok(summary(agent, next_ep, finished, true));
+                }
+                if next_ep < opts.end_episode {
+                    envs[i].reset(&mut obs[i * n_in..(i + 1) * n_in])?;
+                    running[i] = Some(start(agent, next_ep));
+                    next_ep += 1;
+                }
+            }
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EvalSummary {
+    pub episodes: u64,
+    pub successes: u64,
+    pub success_rate: f64,
+    pub mean_reward: f64,
+    pub mean_length: f64,
+}
+
+/// Greedy evaluation over `episodes` episodes spread over `envs`; nothing is stored or
+/// learned and the agent's RNG is not touched.
+pub fn evaluate<E: Env>(agent: &mut Agent, envs: &mut [E], episodes: u64, threads: usize) -> Result<EvalSummary, EnvError> {
+    let k = envs.len();
+    let n_in = agent.layout().n_inputs();
+    let mut obs = vec![0f32; k * n_in];
+    let mut next = vec![0f32; k * n_in];
+    let mut running: Vec<Option<(f64, u64)>> = vec![None; k];
+    let mut started = 0;
+    let (mut done, mut succ, mut rew, mut len) = (0u64, 0u64, 0.0, 0u64);
+    for (i, env) in envs.iter_mut().enumerate() {
+        if started < episodes {
+            env.reset(&mut obs[i * n_in..(i + 1) * n_in])?;
+            running[i] = Some((0.0, 0));
+            started += 1;
+        }
+    }
+    loop {
+        let active: Vec<usize> = (0..k).filter(|&i| running[i].is_some()).collect();
+        if active.is_empty() {
+            break;
+        }
+        let batch_obs: Vec<f32> = active
+            .iter()
+            .flat_map(|&i| obs[i * n_in..(i + 1) * n_in].iter().copied())
+            .collect();
+        let acted = agent.act(&batch_obs, None);
+        let results = step_subset(envs, &active, &acted.actions, &mut next, n_in, threads);
+        for (&i, res) in active.iter().zip(results) {
+            let out = res?;
+            let r = running[i].as_mut().expect("active");
+            r.0 += out.reward as f64;
+            r.1 += 1;
+            obs[i * n_in..(i + 1) * n_in].copy_from_slice(&next[i * n_in..(i + 1) * n_in]);
+            if out.done() || out.unstable {
+                let (er, el) = running[i].take().expect("active");
+                done += 1;
+                succ += out.success as u64;
+                rew += er;
+                len += el;
+                if started < episodes {
+                    envs[i].reset(&mut obs[i * n_in..(i + 1) * n_in])?;
+                    running[i] = Some((0.0, 0));
+                    started += 1;
+                }
+            }
+        }
+    }
+    let n = done.max(1) as f64;
+    Ok(EvalSummary {
+        episodes: done,
+        successes: succ,
+        success_rate: succ as f64 / n,
+        mean_reward: rew / n,
+        mean_length: len as f64 / n,
+    })
+}
