@@ -1,0 +1,77 @@
+//! The agent really learns: the toy "lower, close, lift" task to 100% greedy success,
+//! for both action modes and both replay kinds.
+use curriculum::agent::{evaluate, train, ActionMode, Agent, AgentConfig, Control, TrainOptions};
+use curriculum::env::toy::ToyEnv;
+use curriculum::env::Env;
+use curriculum::replay::ReplayKind;
+
+fn small_config(mode: ActionMode, kind: ReplayKind) -> AgentConfig {
+    let mut c = AgentConfig {
+        hidden: vec![64, 64],
+        lr: 1e-3,
+        batch: 32,
+        replay_period: 1,
+        target_update: 100,
+        learning_starts: 200,
+        mode,
+        ..Default::default()
+    };
+    c.gamma = 0.95;
+    c.replay.kind = kind;
+    c.replay.capacity = 20_000;
+    c.epsilon.over_episodes = 150;
+    c.epsilon.end = 0.05;
+    c
+}
+
+fn solve(mode: ActionMode, kind: ReplayKind) {
+    let mut envs: Vec<ToyEnv> = (0..4).map(|_| ToyEnv::lift().with_random_start()).collect();
+    for (i, e) in envs.iter_mut().enumerate() {
+        e.seed(100 + i as u64);
+    }
+    let layout = envs[0].layout().clone();
+    let mut agent = Agent::new(small_config(mode, kind), layout, 7).unwrap();
+    let mut eval_envs: Vec<ToyEnv> = (0..3).map(|z| ToyEnv::new(4, z + 1, 40)).collect();
+    // The untrained net does not solve it (so this test can fail).
+    let before = evaluate(&mut agent, &mut eval_envs, 3, 1).unwrap();
+    assert!(before.success_rate < 1.0, "untrained agent already solves: {before:?}");
+    // Budget: up to 600 episodes (<= 24,000 steps), checking greedy success every 50.
+    let mut solved_at = None;
+    for chunk in 0..12u64 {
+        let opts = TrainOptions {
+            first_episode: chunk * 50,
+            end_episode: (chunk + 1) * 50,
+            threads: 2,
+        };
+        train(&mut agent, &mut envs, &opts, |_| Control::Continue).unwrap();
+        let ev = evaluate(&mut agent, &mut eval_envs, 3, 1).unwrap();
+        if ev.success_rate == 1.0 {
+            solved_at = Some((chunk + 1) * 50);
+            break;
+        }
+    }
+    let steps = agent.counters().steps;
+    eprintln!("{mode:?}/{kind:?}: solved after {solved_at:?} episodes, {steps} steps");
+    assert!(solved_at.is_some(), "{mode:?}/{kind:?} did not solve the toy task in 600 episodes");
+    // and greedy episodes are short (near-optimal: 7 steps single, 5 simultaneous from z=2)
+    let ev = evaluate(&mut agent, &mut [ToyEnv::lift()], 1, 1).unwrap();
+    let optimal = if mode == ActionMode::Single { 7.0 } else { 5.0 };
+    assert!(ev.success_rate == 1.0 && ev.mean_length <= optimal + 2.0, "{ev:?}");
+}
+
+#[test]
+fn single_prioritized_solves_toy() {
+    solve(ActionMode::Single, ReplayKind::Prioritized);
+}
+#[test]
+fn single_uniform_solves_toy() {
+    solve(ActionMode::Single, ReplayKind::Uniform);
+}
+#[test]
+fn simultaneous_prioritized_solves_toy() {
+    solve(ActionMode::Simultaneous, ReplayKind::Prioritized);
+}
+#[test]
+fn simultaneous_uniform_solves_toy() {
+    solve(ActionMode::Simultaneous, ReplayKind::Uniform);
+}
