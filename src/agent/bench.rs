@@ -1,1 +1,142 @@
-pub fn bench_agent() -> Vec<String> { vec![] }
+//! `curriculum bench agent`: update, acting and sum-tree throughput (never asserted).
+use super::{Agent, AgentConfig};
+use crate::layout::Layout;
+use crate::replay::{SumTree, Transition};
+use dfdx::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::time::Instant;
+
+/// How long each part runs.
+#[derive(Debug, Clone, Copy)]
+pub struct BenchOptions {
+    /// Timed DDQN updates (after 5 warm-up updates).
+    pub updates: usize,
+    /// Timed acting calls per batch size.
+    pub act_iters: usize,
+    /// Sum-tree sample+update rounds of 64.
+    pub tree_rounds: usize,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        BenchOptions {
+            updates: 200,
+            act_iters: 2000,
+            tree_rounds: 20_000,
+        }
+    }
+}
+
+/// The E8 shape: 15 inputs, 7 actuators x 3 ops = 21 outputs.
+pub fn e8_layout() -> Layout {
+    let inputs = (0..15).map(|i| format!("in:{i}")).collect();
+    let acts: Vec<String> = (0..7).map(|i| format!("A_{i}")).collect();
+    Layout::new(inputs, &acts, 3).expect("bench layout")
+}
+
+/// Matmul throughput of dfdx's CPU kernel (gemm crate, on rayon's global pool) for
+/// `[m, k] x [k, n]`, in GFLOP/s.
+pub fn matmul_gflops(m: usize, k: usize, n: usize, iters: usize) -> f64 {
+    let dev = Cpu::default();
+    let a: Tensor<(usize, usize), f32, Cpu> = dev.sample_uniform_like(&(m, k));
+    let b: Tensor<(usize, usize), f32, Cpu> = dev.sample_uniform_like(&(k, n));
+    let _ = a.clone().matmul(b.clone());
+    let t = Instant::now();
+    for _ in 0..iters {
+        let c = a.clone().matmul(b.clone());
+        std::hint::black_box(&c);
+    }
+    2.0 * (m * k * n * iters) as f64 / t.elapsed().as_secs_f64() / 1e9
+}
+
+/// Run the agent benchmark; returns printable lines.
+pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
+    let mut lines = Vec::new();
+    let threads = rayon_threads();
+    lines.push(format!(
+        "agent bench: net 15-1024-1024-21, batch 64, prioritized replay cap 300000; matmul threads (rayon) = {threads}"
+    ));
+    let layout = e8_layout();
+    let mut cfg = AgentConfig {
+        hidden: vec![1024, 1024],
+        ..Default::default()
+    };
+    cfg.learning_starts = 0;
+    let mut agent = Agent::new(cfg, layout.clone(), 1).expect("bench agent");
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let n_in = layout.n_inputs();
+    let mut o = vec![0f32; n_in];
+    let mut o2 = vec![0f32; n_in];
+    for _ in 0..20_000 {
+        o.iter_mut().for_each(|x| *x = rng.gen_range(-1.0..1.0));
+        o2.iter_mut().for_each(|x| *x = rng.gen_range(-1.0..1.0));
+        let a = [rng.gen_range(0..layout.n_outputs())];
+        agent.replay.push(&Transition {
+            obs: &o,
+            actions: &a,
+            reward: rng.gen_range(-0.11..0.1),
+            next_obs: &o2,
+            terminated: rng.gen_bool(0.01),
+        });
+    }
+    for _ in 0..5 {
+        agent.learn(0.5);
+    }
+    let t = Instant::now();
+    for _ in 0..opts.updates {
+        agent.learn(0.5);
+    }
+    let dt = t.elapsed().as_secs_f64();
+    let ups = opts.updates as f64 / dt;
+    // FLOPs per update: forward on s (traced) + backward (~2x forward) + two forwards on s'.
+    let fwd: f64 = agent.online().sizes().windows(2).map(|w| 2.0 * 64.0 * (w[0] * w[1]) as f64).sum();
+    let gflops = 5.0 * fwd * ups / 1e9;
+    lines.push(format!(
+        "ddqn update (online fwd+bwd, online+target fwd on s', priorities, Adam): {ups:.1} updates/s ({:.2} ms each, ~{gflops:.1} GFLOP/s)",
+        1e3 * dt / opts.updates as f64
+    ));
+    let peak_64 = matmul_gflops(64, 1024, 1024, 200);
+    let peak_big = matmul_gflops(1024, 1024, 1024, 10);
+    lines.push(format!(
+        "dfdx matmul: [64,1024]x[1024,1024] {peak_64:.1} GFLOP/s, [1024,1024]x[1024,1024] {peak_big:.1} GFLOP/s; update reaches {:.0}% of the 64-row rate",
+        100.0 * gflops / peak_64
+    ));
+    for k in [1usize, 8, 32] {
+        let obs: Vec<f32> = (0..k * n_in).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        let eps = vec![vec![0.1; layout.n_actuators()]; k];
+        agent.act(&obs, Some(&eps));
+        let t = Instant::now();
+        for _ in 0..opts.act_iters {
+            std::hint::black_box(agent.act(&obs, Some(&eps)));
+        }
+        let us = t.elapsed().as_secs_f64() * 1e6 / opts.act_iters as f64;
+        lines.push(format!("act (batched forward + eps-greedy) for {k:>2} states: {us:.1} us"));
+    }
+    let cap = 300_000;
+    let mut tree = SumTree::new(cap);
+    for i in 0..cap {
+        tree.set(i, rng.gen_range(0.01..2.0));
+    }
+    let mut idx = Vec::with_capacity(64);
+    let t = Instant::now();
+    for _ in 0..opts.tree_rounds {
+        tree.sample_stratified(64, &mut rng, &mut idx);
+        for &i in &idx {
+            tree.set(i, rng.gen_range(0.01..2.0));
+        }
+    }
+    let ops = (opts.tree_rounds * 128) as f64 / t.elapsed().as_secs_f64();
+    lines.push(format!(
+        "sum tree ({cap} leaves): {:.2} M ops/s (one op = one stratified sample or one priority update)",
+        ops / 1e6
+    ));
+    lines
+}
+
+fn rayon_threads() -> usize {
+    std::env::var("RAYON_NUM_THREADS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+}

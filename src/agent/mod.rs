@@ -328,22 +328,15 @@ impl Agent {
         let bsz = self.cfg.batch;
         let mut b = std::mem::take(&mut self.batch);
         self.replay.sample_into(bsz, beta, &mut self.rng, &mut b);
-        let q_next_on = self.online.forward(&b.next_obs, bsz);
+        // Q_tg(s') first; Q_on(s') comes out of the same forward pass as Q_on(s).
         let q_next_tg = self.target.forward(&b.next_obs, bsz);
-        let y = ddqn_targets(
-            &self.layout,
-            self.cfg.mode,
-            self.cfg.gamma as f32,
-            &b.reward,
-            &b.terminated,
-            &q_next_on,
-            &q_next_tg,
-        );
-        let slots = y.len() / bsz;
-        let n_out = self.layout.n_outputs();
-        let loss_fn = self.cfg.loss;
+        let (mode, gamma, loss_fn) = (self.cfg.mode, self.cfg.gamma as f32, self.cfg.loss);
+        let layout = &self.layout;
+        let n_out = layout.n_outputs();
         let mut abs_td = vec![0f32; bsz];
-        let (loss, _, mut grads) = self.online.loss_grads(&b.obs, bsz, |q| {
+        let (loss, _, mut grads) = self.online.loss_grads_with(&b.obs, bsz, &b.next_obs, |q, q_next_on| {
+            let y = ddqn_targets(layout, mode, gamma, &b.reward, &b.terminated, q_next_on, &q_next_tg);
+            let slots = y.len() / bsz;
             let mut g = vec![0f32; q.len()];
             let mut total = 0.0;
             let scale = 1.0 / (bsz * slots) as f32;

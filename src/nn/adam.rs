@@ -86,11 +86,7 @@ impl Adam {
             let st = &mut layers[i];
             let (gw, gb) = &grads.layers[i];
             let upd = |p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]| {
-                for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-                    *m = b1 * *m + (1.0 - b1) * g;
-                    *v = b2 * *v + (1.0 - b2) * g * g;
-                    *p -= lr_t * *m / (v.sqrt() + eps_t);
-                }
+                adam_par(p, g, m, v, [b1, b2, lr_t, eps_t]);
             };
             upd(w, gw, &mut st.m_w, &mut st.v_w);
             upd(b, gb, &mut st.m_b, &mut st.v_b);
@@ -154,6 +150,30 @@ impl Adam {
     pub fn layers(&self) -> &[AdamState] {
         &self.layers
     }
+}
+
+/// The element-wise update on one slice.
+fn adam_slice(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], [b1, b2, lr_t, eps_t]: [f32; 4]) {
+    for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        *m = b1 * *m + (1.0 - b1) * g;
+        *v = b2 * *v + (1.0 - b2) * g * g;
+        *p -= lr_t * *m / (v.sqrt() + eps_t);
+    }
+}
+
+/// Large layers are split over the machine's threads (element-wise, so the result does
+/// not depend on the split).
+fn adam_par(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: [f32; 4]) {
+    let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).min(4);
+    if threads < 2 || p.len() < 1 << 16 {
+        return adam_slice(p, g, m, v, c);
+    }
+    let chunk = p.len().div_ceil(threads);
+    std::thread::scope(|s| {
+        for (((p, g), m), v) in p.chunks_mut(chunk).zip(g.chunks(chunk)).zip(m.chunks_mut(chunk)).zip(v.chunks_mut(chunk)) {
+            s.spawn(move || adam_slice(p, g, m, v, c));
+        }
+    });
 }
 
 #[cfg(test)]

@@ -65,11 +65,32 @@ pub fn transpose(data: &[f32], rows: usize, cols: usize) -> Vec<f32> {
     out
 }
 
+/// Host copy of a contiguous tensor (a plain memcpy; `as_vec` walks the strides).
+fn to_host<S: Shape>(t: &Tensor<S, f32, Cpu>) -> Vec<f32> {
+    let mut v = vec![0f32; t.shape().num_elements()];
+    t.copy_into(&mut v);
+    v
+}
+
+/// `z += b` per row, then ReLU when `relu`.
+fn bias_act(z: &mut [f32], b: &[f32], relu: bool) {
+    for row in z.chunks_mut(b.len()) {
+        for (z, &b) in row.iter_mut().zip(b) {
+            let v = *z + b;
+            *z = if relu && v <= 0.0 { 0.0 } else { v };
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 struct Layer {
     /// `[in, out]` (transposed).
     wt: T2,
     b: T1,
+    /// Host copies of `wt` and `b` (kept equal to them): Adam updates these, then copies
+    /// them into the tensors; the bias add runs on the host.
+    wh: Vec<f32>,
+    bh: Vec<f32>,
 }
 
 /// Gradients of all parameters, in the internal layout (`wt` is `[in, out]`).
@@ -165,9 +186,10 @@ impl Mlp {
                     });
                 }
             }
-            let wt = dev.tensor_from_vec(transpose(&p.weight, p.outputs, p.inputs), (p.inputs, p.outputs));
-            let b = dev.tensor_from_vec(p.bias, (p.outputs,));
-            layers.push(Layer { wt, b });
+            let wh = transpose(&p.weight, p.outputs, p.inputs);
+            let wt = dev.tensor_from_vec(wh.clone(), (p.inputs, p.outputs));
+            let b = dev.tensor_from_vec(p.bias.clone(), (p.outputs,));
+            layers.push(Layer { wt, b, wh, bh: p.bias });
         }
         Ok(Mlp { dev, layers })
     }
@@ -181,8 +203,8 @@ impl Mlp {
                 LayerParams {
                     inputs: i,
                     outputs: o,
-                    weight: transpose(&l.wt.as_vec(), i, o),
-                    bias: l.b.as_vec(),
+                    weight: transpose(&l.wh, i, o),
+                    bias: l.bh.clone(),
                 }
             })
             .collect()
@@ -217,22 +239,103 @@ impl Mlp {
     /// Q-values for `batch` rows of `x` (`batch * n_inputs`), row-major `[batch, n_outputs]`.
     pub fn forward(&self, x: &[f32], batch: usize) -> Vec<f32> {
         assert_eq!(x.len(), batch * self.n_inputs(), "forward: input length");
-        let mut h = self.dev.tensor_from_vec(x.to_vec(), (batch, self.n_inputs()));
+        self.forward_host(x.to_vec(), batch, |_, _| {})
+    }
+
+    /// Forward on host buffers: per layer one dfdx matmul, then bias + ReLU in a host
+    /// loop (cheaper than dfdx's broadcast add on runtime shapes). `save(i, h)` sees the
+    /// input of layer `i`.
+    fn forward_host(&self, x: Vec<f32>, rows: usize, mut save: impl FnMut(usize, &[f32])) -> Vec<f32> {
         let n = self.layers.len();
+        let mut h = x;
         for (i, l) in self.layers.iter().enumerate() {
-            let o = l.b.shape().0;
-            let z = h.matmul(l.wt.clone()) + l.b.clone().broadcast_like::<_, Axis<0>>(&(batch, o));
-            h = if i + 1 < n { z.relu() } else { z };
+            save(i, &h);
+            let li = l.wt.shape().0;
+            let t = self.dev.tensor_from_vec(h, (rows, li));
+            let mut z = to_host(&t.matmul(l.wt.clone()));
+            bias_act(&mut z, &l.bh, i + 1 < n);
+            h = z;
         }
-        h.as_vec()
+        h
     }
 
     /// Forward with gradients. `dloss_dq` receives the Q-values `[batch, n_outputs]` and
     /// returns `(loss, dL/dQ)`; the returned gradients are those of that loss.
-    ///
-    /// The backward pass is dfdx's autodiff of `sum(Q ⊙ G)` with `G = dL/dQ` held
-    /// constant, whose gradient w.r.t. every parameter equals that of the loss.
     pub fn loss_grads<F>(&self, x: &[f32], batch: usize, dloss_dq: F) -> (f32, Vec<f32>, MlpGrads)
+    where
+        F: FnOnce(&[f32]) -> (f32, Vec<f32>),
+    {
+        self.loss_grads_with(x, batch, &[], |q, _| dloss_dq(q))
+    }
+
+    /// Like [`loss_grads`](Self::loss_grads), with `extra` rows (e.g. the next states
+    /// s') pushed through the same forward pass — one 2B-row matmul is faster than two
+    /// B-row ones — without contributing to the gradient. `dloss_dq(q, q_extra)`.
+    ///
+    /// The backward pass is written by hand (dfdx matmuls, host loops for the bias sum and
+    /// the ReLU mask) so it uses only the `batch` rows and skips dL/dx; it is checked
+    /// against finite differences and against dfdx's autodiff in the tests.
+    ///
+    ///     Z_l = H_{l-1}·Wt_l + b_l,  H_l = relu(Z_l) (last layer: H_L = Z_L = Q)
+    ///     dWt_l = H_{l-1}ᵀ·dZ_l,  db_l = Σ_rows dZ_l,  dZ_{l-1} = (dZ_l·Wt_lᵀ) ⊙ [H_{l-1} > 0]
+    pub fn loss_grads_with<F>(&self, x: &[f32], batch: usize, extra: &[f32], dloss_dq: F) -> (f32, Vec<f32>, MlpGrads)
+    where
+        F: FnOnce(&[f32], &[f32]) -> (f32, Vec<f32>),
+    {
+        let n_in = self.n_inputs();
+        let n_out = self.n_outputs();
+        assert_eq!(x.len(), batch * n_in, "loss_grads: input length");
+        assert_eq!(extra.len() % n_in, 0, "loss_grads: extra length");
+        let rows = batch + extra.len() / n_in;
+        let mut input = Vec::with_capacity(rows * n_in);
+        input.extend_from_slice(x);
+        input.extend_from_slice(extra);
+        // The input of each layer, first `batch` rows.
+        let mut saved: Vec<Vec<f32>> = Vec::with_capacity(self.layers.len());
+        let n = self.layers.len();
+        let qall = self.forward_host(input, rows, |i, h| {
+            let li = self.layers[i].wt.shape().0;
+            saved.push(h[..batch * li].to_vec());
+        });
+        let (q, q_extra) = qall.split_at(batch * n_out);
+        let (loss, g) = dloss_dq(q, q_extra);
+        assert_eq!(g.len(), batch * n_out, "dloss_dq length");
+        let mut dz = g;
+        let mut layers = vec![(Vec::new(), Vec::new()); n];
+        for i in (0..n).rev() {
+            let l = &self.layers[i];
+            let o = l.b.shape().0;
+            let mut db = vec![0f32; o];
+            for row in dz.chunks(o) {
+                db.iter_mut().zip(row).for_each(|(d, &g)| *d += g);
+            }
+            let dzt = self.dev.tensor_from_vec(dz, (batch, o));
+            let hv = std::mem::take(&mut saved[i]);
+            let ht = self.dev.tensor_from_vec(hv, (batch, l.wt.shape().0));
+            let dwt = ht.clone().permute::<_, Axes2<1, 0>>().matmul(dzt.clone());
+            layers[i] = (to_host(&dwt), db);
+            if i > 0 {
+                let hv = to_host(&ht);
+                let dh = dzt.matmul(l.wt.clone().permute::<_, Axes2<1, 0>>());
+                let mut d = to_host(&dh);
+                // ReLU': the layer input is H_{i-1} = relu(Z_{i-1}), so Z > 0 iff H > 0.
+                d.iter_mut().zip(&hv).for_each(|(d, &h)| {
+                    if h <= 0.0 {
+                        *d = 0.0
+                    }
+                });
+                dz = d;
+            } else {
+                dz = Vec::new();
+            }
+        }
+        (loss, q.to_vec(), MlpGrads { layers })
+    }
+
+    /// The same gradients through dfdx's autodiff (`leaky_traced`, `backward`,
+    /// `grads.get`) of `sum(Q ⊙ G)` with `G = dL/dQ` constant: the reference the
+    /// hand-written backward is tested against.
+    pub fn loss_grads_autodiff<F>(&self, x: &[f32], batch: usize, dloss_dq: F) -> (f32, Vec<f32>, MlpGrads)
     where
         F: FnOnce(&[f32]) -> (f32, Vec<f32>),
     {
@@ -263,11 +366,9 @@ impl Mlp {
     /// (`weight_t` is `[in, out]`); used by Adam.
     pub(crate) fn update_params(&mut self, mut f: impl FnMut(usize, &mut [f32], &mut [f32])) {
         for (i, l) in self.layers.iter_mut().enumerate() {
-            let mut w = l.wt.as_vec();
-            let mut b = l.b.as_vec();
-            f(i, &mut w, &mut b);
-            l.wt.copy_from(&w);
-            l.b.copy_from(&b);
+            f(i, &mut l.wh, &mut l.bh);
+            l.wt.copy_from(&l.wh);
+            l.b.copy_from(&l.bh);
         }
     }
 
@@ -499,6 +600,28 @@ mod tests {
             }
         }
         assert_eq!(checked, net.n_params());
+        // the hand-written backward equals dfdx's autodiff
+        let (_, _, auto) = net.loss_grads_autodiff(&x, batch, |q| {
+            (loss_of(q) as f32, q.iter().zip(&c).map(|(q, c)| q * c).collect())
+        });
+        for (a, b) in grads.layers.iter().zip(&auto.layers) {
+            for (u, v) in a.0.iter().chain(&a.1).zip(b.0.iter().chain(&b.1)) {
+                assert!((u - v).abs() < 1e-5 * (1.0 + v.abs()), "{u} vs {v}");
+            }
+        }
+        // extra rows change nothing but are returned
+        let extra: Vec<f32> = (0..2 * 4).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        let mut q_extra = Vec::new();
+        let (_, _, with) = net.loss_grads_with(&x, batch, &extra, |q, qe| {
+            q_extra = qe.to_vec();
+            (0.0, q.iter().zip(&c).map(|(q, c)| q * c).collect())
+        });
+        assert_eq!(q_extra, net.forward(&extra, 2));
+        for (a, b) in grads.layers.iter().zip(&with.layers) {
+            for (u, v) in a.0.iter().chain(&a.1).zip(b.0.iter().chain(&b.1)) {
+                assert!((u - v).abs() < 1e-5 * (1.0 + v.abs()), "{u} vs {v}");
+            }
+        }
     }
 
     #[test]
