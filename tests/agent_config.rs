@@ -7,23 +7,44 @@ fn check(yaml: &str, expect: &str) {
     let layout = ToyEnv::lift().layout().clone();
     let cfg: AgentConfig = serde_yaml::from_str(yaml).unwrap_or_else(|e| panic!("{yaml}: {e}"));
     let e = cfg.validate(&layout).expect_err(yaml).to_string();
-    assert!(e.starts_with(expect), "{yaml}: got `{e}`, want `{expect}...`");
+    assert!(
+        e.starts_with(expect),
+        "{yaml}: got `{e}`, want `{expect}...`"
+    );
 }
 
 #[test]
 fn errors_name_the_key() {
-    check("replay: {alpha: -1}", "agent.replay.alpha: must be >= 0 (got -1)");
-    check("batch: 64\nreplay: {capacity: 10}", "agent.batch: must be <= replay.capacity 10 (got 64)");
+    check(
+        "replay: {alpha: -1}",
+        "agent.replay.alpha: must be >= 0 (got -1)",
+    );
+    check(
+        "batch: 64\nreplay: {capacity: 10}",
+        "agent.batch: must be <= replay.capacity 10 (got 64)",
+    );
     check("hidden: [1024, 0]", "agent.hidden[1]: must be > 0");
     check("hidden: []", "agent.hidden:");
-    check("epsilon: {start: 1.5}", "agent.epsilon.start: must be in [0, 1] (got 1.5)");
-    check("epsilon: {end: -0.1}", "agent.epsilon.end: must be in [0, 1]");
+    check(
+        "epsilon: {start: 1.5}",
+        "agent.epsilon.start: must be in [0, 1] (got 1.5)",
+    );
+    check(
+        "epsilon: {end: -0.1}",
+        "agent.epsilon.end: must be in [0, 1]",
+    );
     check(
         "epsilon: {per_actuator: [1.0, 0.2, 1.0]}",
         "agent.epsilon.per_actuator: expected 2 entries, one per actuator (A_z, A_claw), got 3",
     );
-    check("epsilon: {per_actuator: [1.0, 2.0]}", "agent.epsilon.per_actuator[1]: must be in [0, 1] (got 2)");
-    check("epsilon: {per_actuator: [1.0, {end: 7}]}", "agent.epsilon.per_actuator[1].end:");
+    check(
+        "epsilon: {per_actuator: [1.0, 2.0]}",
+        "agent.epsilon.per_actuator[1]: must be in [0, 1] (got 2)",
+    );
+    check(
+        "epsilon: {per_actuator: [1.0, {end: 7}]}",
+        "agent.epsilon.per_actuator[1].end:",
+    );
     check("gamma: 1.01", "agent.gamma: must be in [0, 1] (got 1.01)");
     check("lr: 0", "agent.lr: must be > 0");
     check("replay_period: 0", "agent.replay_period:");
@@ -31,16 +52,28 @@ fn errors_name_the_key() {
     check("replay: {beta0: 2}", "agent.replay.beta0:");
     check("replay: {eps: 0}", "agent.replay.eps:");
     check("grad_clip: -1", "agent.grad_clip:");
-    check("epsilon: {decay: exponential, end: 0}", "agent.epsilon.end: exponential decay needs end > 0");
+    check(
+        "epsilon: {decay: exponential, end: 0}",
+        "agent.epsilon.end: exponential decay needs end > 0",
+    );
 }
 
 #[test]
 fn unknown_keys_are_rejected() {
-    for y in ["alhpa: 1", "replay: {alhpa: 0.6}", "epsilon: {strat: 1}", "mode: sideways"] {
-        let e = serde_yaml::from_str::<AgentConfig>(y).expect_err(y).to_string();
+    for y in [
+        "alhpa: 1",
+        "replay: {alhpa: 0.6}",
+        "epsilon: {strat: 1}",
+        "mode: sideways",
+    ] {
+        let e = serde_yaml::from_str::<AgentConfig>(y)
+            .expect_err(y)
+            .to_string();
         assert!(!e.is_empty());
     }
-    let e = serde_yaml::from_str::<AgentConfig>("replay: {alhpa: 0.6}").unwrap_err().to_string();
+    let e = serde_yaml::from_str::<AgentConfig>("replay: {alhpa: 0.6}")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("alhpa"), "{e}");
 }
 
@@ -58,8 +91,14 @@ fn partial_maps_merge_with_defaults() {
     assert_eq!(c.epsilon.over_episodes, 3000);
     let s = c.epsilon.schedules(2);
     assert_eq!((s[0].start, s[0].decay), (0.2, Decay::Linear));
-    assert_eq!((s[1].start, s[1].decay, s[1].end), (1.0, Decay::Exponential, 0.01));
-    assert!(matches!(c.epsilon.per_actuator.as_ref().unwrap()[0], ActuatorEpsilon::Start(_)));
+    assert_eq!(
+        (s[1].start, s[1].decay, s[1].end),
+        (1.0, Decay::Exponential, 0.01)
+    );
+    assert!(matches!(
+        c.epsilon.per_actuator.as_ref().unwrap()[0],
+        ActuatorEpsilon::Start(_)
+    ));
     c.validate(ToyEnv::lift().layout()).unwrap();
     // round trip
     let back: AgentConfig = serde_yaml::from_str(&serde_yaml::to_string(&c).unwrap()).unwrap();

@@ -1,5 +1,7 @@
 //! Same seed (and thread count) -> identical metrics, bit for bit; resume continues.
-use curriculum::agent::{train, Agent, AgentConfig, Control, Counters, EpisodeMetrics, TrainOptions};
+use curriculum::agent::{
+    train, Agent, AgentConfig, Control, Counters, EpisodeMetrics, TrainOptions,
+};
 use curriculum::env::toy::ToyEnv;
 use curriculum::env::Env;
 
@@ -30,7 +32,16 @@ fn envs() -> Vec<ToyEnv> {
 
 fn bits(m: &[EpisodeMetrics]) -> Vec<(u64, u64, u64, u64, bool, u64)> {
     m.iter()
-        .map(|m| (m.episode, m.total_reward.to_bits(), m.mean_max_q.to_bits(), m.mean_loss.to_bits(), m.success, m.steps))
+        .map(|m| {
+            (
+                m.episode,
+                m.total_reward.to_bits(),
+                m.mean_max_q.to_bits(),
+                m.mean_loss.to_bits(),
+                m.success,
+                m.steps,
+            )
+        })
         .collect()
 }
 
@@ -90,7 +101,14 @@ fn stop_and_resume_state_is_exposed() {
     let c = agent.counters();
     // rebuild from the exported state
     let tensors = agent.export_tensors();
-    let mut back = Agent::from_tensors(cfg(), agent.layout().clone(), &tensors, agent.adam().step, 0).unwrap();
+    let mut back = Agent::from_tensors(
+        cfg(),
+        agent.layout().clone(),
+        &tensors,
+        agent.adam().step,
+        0,
+    )
+    .unwrap();
     back.set_rng(agent.rng().clone());
     back.set_counters(c);
     assert_eq!(back.export_tensors(), tensors);

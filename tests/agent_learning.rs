@@ -34,7 +34,10 @@ fn solve(mode: ActionMode, kind: ReplayKind) {
     let mut eval_envs: Vec<ToyEnv> = (0..3).map(|z| ToyEnv::new(4, z + 1, 40)).collect();
     // The untrained net does not solve it (so this test can fail).
     let before = evaluate(&mut agent, &mut eval_envs, 3, 1).unwrap();
-    assert!(before.success_rate < 1.0, "untrained agent already solves: {before:?}");
+    assert!(
+        before.success_rate < 1.0,
+        "untrained agent already solves: {before:?}"
+    );
     // Budget: up to 600 episodes (<= 24,000 steps), checking greedy success every 50.
     let mut solved_at = None;
     for chunk in 0..12u64 {
@@ -52,11 +55,17 @@ fn solve(mode: ActionMode, kind: ReplayKind) {
     }
     let steps = agent.counters().steps;
     eprintln!("{mode:?}/{kind:?}: solved after {solved_at:?} episodes, {steps} steps");
-    assert!(solved_at.is_some(), "{mode:?}/{kind:?} did not solve the toy task in 600 episodes");
+    assert!(
+        solved_at.is_some(),
+        "{mode:?}/{kind:?} did not solve the toy task in 600 episodes"
+    );
     // and greedy episodes are short (near-optimal: 7 steps single, 5 simultaneous from z=2)
     let ev = evaluate(&mut agent, &mut [ToyEnv::lift()], 1, 1).unwrap();
     let optimal = if mode == ActionMode::Single { 7.0 } else { 5.0 };
-    assert!(ev.success_rate == 1.0 && ev.mean_length <= optimal + 2.0, "{ev:?}");
+    assert!(
+        ev.success_rate == 1.0 && ev.mean_length <= optimal + 2.0,
+        "{ev:?}"
+    );
 }
 
 #[test]

@@ -90,7 +90,12 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
     let dt = t.elapsed().as_secs_f64();
     let ups = opts.updates as f64 / dt;
     // FLOPs per update: forward on s (traced) + backward (~2x forward) + two forwards on s'.
-    let fwd: f64 = agent.online().sizes().windows(2).map(|w| 2.0 * 64.0 * (w[0] * w[1]) as f64).sum();
+    let fwd: f64 = agent
+        .online()
+        .sizes()
+        .windows(2)
+        .map(|w| 2.0 * 64.0 * (w[0] * w[1]) as f64)
+        .sum();
     let gflops = 5.0 * fwd * ups / 1e9;
     lines.push(format!(
         "ddqn update (online fwd+bwd, online+target fwd on s', priorities, Adam): {ups:.1} updates/s ({:.2} ms each, ~{gflops:.1} GFLOP/s)",
@@ -111,7 +116,9 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
             std::hint::black_box(agent.act(&obs, Some(&eps)));
         }
         let us = t.elapsed().as_secs_f64() * 1e6 / opts.act_iters as f64;
-        lines.push(format!("act (batched forward + eps-greedy) for {k:>2} states: {us:.1} us"));
+        lines.push(format!(
+            "act (batched forward + eps-greedy) for {k:>2} states: {us:.1} us"
+        ));
     }
     let cap = 300_000;
     let mut tree = SumTree::new(cap);
@@ -138,5 +145,9 @@ fn rayon_threads() -> usize {
     std::env::var("RAYON_NUM_THREADS")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+        .unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        })
 }

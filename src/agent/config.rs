@@ -258,10 +258,16 @@ impl AgentConfig {
             return Err(err(p, "the layout has no inputs"));
         }
         if layout.n_outputs() == 0 || layout.n_outputs() > u16::MAX as usize {
-            return Err(err(p, format!("the layout has {} outputs", layout.n_outputs())));
+            return Err(err(
+                p,
+                format!("the layout has {} outputs", layout.n_outputs()),
+            ));
         }
         if self.hidden.is_empty() {
-            return Err(err(format!("{p}.hidden"), "needs at least one hidden layer (got [])"));
+            return Err(err(
+                format!("{p}.hidden"),
+                "needs at least one hidden layer (got [])",
+            ));
         }
         for (i, &h) in self.hidden.iter().enumerate() {
             if h == 0 {
@@ -269,15 +275,27 @@ impl AgentConfig {
             }
         }
         if !(self.lr > 0.0 && self.lr.is_finite()) {
-            return Err(err(format!("{p}.lr"), format!("must be > 0 (got {})", self.lr)));
+            return Err(err(
+                format!("{p}.lr"),
+                format!("must be > 0 (got {})", self.lr),
+            ));
         }
-        for (k, v) in [("adam_beta1", self.adam_beta1), ("adam_beta2", self.adam_beta2)] {
+        for (k, v) in [
+            ("adam_beta1", self.adam_beta1),
+            ("adam_beta2", self.adam_beta2),
+        ] {
             if !(0.0..1.0).contains(&v) {
-                return Err(err(format!("{p}.{k}"), format!("must be in [0, 1) (got {v})")));
+                return Err(err(
+                    format!("{p}.{k}"),
+                    format!("must be in [0, 1) (got {v})"),
+                ));
             }
         }
         if !(self.adam_eps > 0.0) {
-            return Err(err(format!("{p}.adam_eps"), format!("must be > 0 (got {})", self.adam_eps)));
+            return Err(err(
+                format!("{p}.adam_eps"),
+                format!("must be > 0 (got {})", self.adam_eps),
+            ));
         }
         in_unit(&format!("{p}.gamma"), self.gamma)?;
         let r = &self.replay;
@@ -290,15 +308,24 @@ impl AgentConfig {
         if self.batch > r.capacity {
             return Err(err(
                 format!("{p}.batch"),
-                format!("must be <= replay.capacity {} (got {})", r.capacity, self.batch),
+                format!(
+                    "must be <= replay.capacity {} (got {})",
+                    r.capacity, self.batch
+                ),
             ));
         }
         if !(r.alpha >= 0.0 && r.alpha.is_finite()) {
-            return Err(err(format!("{p}.replay.alpha"), format!("must be >= 0 (got {})", r.alpha)));
+            return Err(err(
+                format!("{p}.replay.alpha"),
+                format!("must be >= 0 (got {})", r.alpha),
+            ));
         }
         in_unit(&format!("{p}.replay.beta0"), r.beta0)?;
         if !(r.eps > 0.0 && r.eps.is_finite()) {
-            return Err(err(format!("{p}.replay.eps"), format!("must be > 0 (got {})", r.eps)));
+            return Err(err(
+                format!("{p}.replay.eps"),
+                format!("must be > 0 (got {})", r.eps),
+            ));
         }
         if self.replay_period == 0 {
             return Err(err(format!("{p}.replay_period"), "must be >= 1 (got 0)"));
@@ -308,11 +335,18 @@ impl AgentConfig {
         }
         if let Some(c) = self.grad_clip {
             if !(c > 0.0 && c.is_finite()) {
-                return Err(err(format!("{p}.grad_clip"), format!("must be > 0 (got {c})")));
+                return Err(err(
+                    format!("{p}.grad_clip"),
+                    format!("must be > 0 (got {c})"),
+                ));
             }
         }
         let e = &self.epsilon;
-        check_schedule(&format!("{p}.epsilon"), &e.shared(), &["start", "end", "over_episodes"])?;
+        check_schedule(
+            &format!("{p}.epsilon"),
+            &e.shared(),
+            &["start", "end", "over_episodes"],
+        )?;
         if let Some(list) = &e.per_actuator {
             let names = layout.actuators();
             if list.len() != names.len() {
@@ -329,9 +363,8 @@ impl AgentConfig {
             for (i, (entry, s)) in list.iter().zip(e.schedules(names.len())).enumerate() {
                 let path = format!("{p}.epsilon.per_actuator[{i}]");
                 match entry {
-                    ActuatorEpsilon::Start(x) => {
-                        in_unit(&path, *x).map_err(|e| err(e.path, format!("{} ({})", e.msg, names[i])))?
-                    }
+                    ActuatorEpsilon::Start(x) => in_unit(&path, *x)
+                        .map_err(|e| err(e.path, format!("{} ({})", e.msg, names[i])))?,
                     ActuatorEpsilon::Schedule(o) => {
                         let mut fields = vec![];
                         if o.start.is_some() {

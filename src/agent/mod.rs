@@ -24,9 +24,12 @@ pub mod config;
 pub mod train;
 
 pub use config::{
-    ActionMode, ActuatorEpsilon, AgentConfig, ConfigError, Decay, EpsilonConfig, EpsilonOverride, EpsilonSchedule,
+    ActionMode, ActuatorEpsilon, AgentConfig, ConfigError, Decay, EpsilonConfig, EpsilonOverride,
+    EpsilonSchedule,
 };
-pub use train::{evaluate, train, Control, EpisodeMetrics, EvalSummary, TrainOptions, TrainSummary};
+pub use train::{
+    evaluate, train, Control, EpisodeMetrics, EvalSummary, TrainOptions, TrainSummary,
+};
 
 #[derive(Debug, thiserror::Error)]
 pub enum AgentError {
@@ -35,7 +38,10 @@ pub enum AgentError {
     #[error(transparent)]
     Nn(#[from] NnError),
     #[error("network sizes {got:?} do not match the layout and config ({expected:?})")]
-    Sizes { expected: Vec<usize>, got: Vec<usize> },
+    Sizes {
+        expected: Vec<usize>,
+        got: Vec<usize>,
+    },
 }
 
 /// Counters a checkpoint needs for exact resume.
@@ -145,7 +151,14 @@ impl Agent {
         seed: u64,
     ) -> Result<Self, AgentError> {
         cfg.validate(&layout)?;
-        Self::assemble(cfg, layout, online, target, adam, ChaCha8Rng::seed_from_u64(seed))
+        Self::assemble(
+            cfg,
+            layout,
+            online,
+            target,
+            adam,
+            ChaCha8Rng::seed_from_u64(seed),
+        )
     }
 
     /// Rebuild from checkpoint tensors (`q.*`, `target.*`, optional `adam.*`).
@@ -328,29 +341,42 @@ impl Agent {
         let bsz = self.cfg.batch;
         let mut b = std::mem::take(&mut self.batch);
         self.replay.sample_into(bsz, beta, &mut self.rng, &mut b);
-        // Q_tg(s') first; Q_on(s') comes out of the same forward pass as Q_on(s).
-        let q_next_tg = self.target.forward(&b.next_obs, bsz);
         let (mode, gamma, loss_fn) = (self.cfg.mode, self.cfg.gamma as f32, self.cfg.loss);
         let layout = &self.layout;
         let n_out = layout.n_outputs();
         let mut abs_td = vec![0f32; bsz];
-        let (loss, _, mut grads) = self.online.loss_grads_with(&b.obs, bsz, &b.next_obs, |q, q_next_on| {
-            let y = ddqn_targets(layout, mode, gamma, &b.reward, &b.terminated, q_next_on, &q_next_tg);
-            let slots = y.len() / bsz;
-            let mut g = vec![0f32; q.len()];
-            let mut total = 0.0;
-            let scale = 1.0 / (bsz * slots) as f32;
-            for i in 0..bsz {
-                for s in 0..slots {
-                    let a = b.actions[i * slots + s];
-                    let delta = q[i * n_out + a] - y[i * slots + s];
-                    let (l, dl) = loss_fn.value_grad(delta);
-                    total += b.weights[i] * l * scale;
-                    g[i * n_out + a] += b.weights[i] * dl * scale;
-                    abs_td[i] += delta.abs() / slots as f32;
+        // Q_on(s') comes out of the same forward pass as Q_on(s); Q_tg(s') is computed
+        // concurrently on a second thread (see docs/performance.md).
+        let (online, target, b_ref) = (&self.online, &self.target, &b);
+        let (loss, _, mut grads) = std::thread::scope(|sc| {
+            let tg = sc.spawn(move || target.forward(&b_ref.next_obs, bsz));
+            online.loss_grads_with(&b.obs, bsz, &b.next_obs, |q, q_next_on| {
+                let q_next_tg = tg.join().expect("target forward thread");
+                let y = ddqn_targets(
+                    layout,
+                    mode,
+                    gamma,
+                    &b.reward,
+                    &b.terminated,
+                    q_next_on,
+                    &q_next_tg,
+                );
+                let slots = y.len() / bsz;
+                let mut g = vec![0f32; q.len()];
+                let mut total = 0.0;
+                let scale = 1.0 / (bsz * slots) as f32;
+                for i in 0..bsz {
+                    for s in 0..slots {
+                        let a = b.actions[i * slots + s];
+                        let delta = q[i * n_out + a] - y[i * slots + s];
+                        let (l, dl) = loss_fn.value_grad(delta);
+                        total += b.weights[i] * l * scale;
+                        g[i * n_out + a] += b.weights[i] * dl * scale;
+                        abs_td[i] += delta.abs() / slots as f32;
+                    }
                 }
-            }
-            (total, g)
+                (total, g)
+            })
         });
         if let Some(c) = self.cfg.grad_clip {
             grads.clip_norm(c);
@@ -397,10 +423,26 @@ mod tests {
         let qt = tg.forward(&[1.0, 1.0], 2);
         // row 0 not terminal (e.g. truncated): argmax online = 1 -> target 20: y = 1 + 0.5·20
         // row 1 terminal: y = r
-        let y = ddqn_targets(&l, ActionMode::Single, 0.5, &[1.0, -2.0], &[false, true], &qo, &qt);
+        let y = ddqn_targets(
+            &l,
+            ActionMode::Single,
+            0.5,
+            &[1.0, -2.0],
+            &[false, true],
+            &qo,
+            &qt,
+        );
         assert_eq!(y, vec![11.0, -2.0]);
         // simultaneous: group A (0,1) online argmax 1 -> 20; group B (2,3) argmax 2 -> 30
-        let y = ddqn_targets(&l, ActionMode::Simultaneous, 0.5, &[1.0, -2.0], &[false, true], &qo, &qt);
+        let y = ddqn_targets(
+            &l,
+            ActionMode::Simultaneous,
+            0.5,
+            &[1.0, -2.0],
+            &[false, true],
+            &qo,
+            &qt,
+        );
         assert_eq!(y, vec![11.0, 16.0, -2.0, -2.0]);
         // NOT the max of the target net (that would be plain DQN: 1 + 0.5·40)
         assert_ne!(y[1], 21.0);

@@ -138,7 +138,12 @@ pub fn train<E: Env>(
         let mut eps = Vec::with_capacity(active.len());
         for &i in &active {
             batch_obs.extend_from_slice(&obs[i * n_in..(i + 1) * n_in]);
-            eps.push(running[i].as_ref().map(|r| r.eps.clone()).unwrap_or_default());
+            eps.push(
+                running[i]
+                    .as_ref()
+                    .map(|r| r.eps.clone())
+                    .unwrap_or_default(),
+            );
         }
         let acted = agent.act(&batch_obs, Some(&eps));
         let results = step_subset(envs, &active, &acted.actions, &mut next, n_in, opts.threads);
@@ -148,7 +153,10 @@ pub fn train<E: Env>(
             run.length += 1;
             run.reward += out.reward as f64;
             run.max_q += acted.max_q[j] as f64;
-            let (o, nx) = (&obs[i * n_in..(i + 1) * n_in], &next[i * n_in..(i + 1) * n_in]);
+            let (o, nx) = (
+                &obs[i * n_in..(i + 1) * n_in],
+                &next[i * n_in..(i + 1) * n_in],
+            );
             if out.unstable {
                 agent.count_step();
             } else {
@@ -211,7 +219,12 @@ pub struct EvalSummary {
 
 /// Greedy evaluation over `episodes` episodes spread over `envs`; nothing is stored or
 /// learned and the agent's RNG is not touched.
-pub fn evaluate<E: Env>(agent: &mut Agent, envs: &mut [E], episodes: u64, threads: usize) -> Result<EvalSummary, EnvError> {
+pub fn evaluate<E: Env>(
+    agent: &mut Agent,
+    envs: &mut [E],
+    episodes: u64,
+    threads: usize,
+) -> Result<EvalSummary, EnvError> {
     let k = envs.len();
     let n_in = agent.layout().n_inputs();
     let mut obs = vec![0f32; k * n_in];

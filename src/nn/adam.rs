@@ -98,8 +98,16 @@ impl Adam {
         let mut out = Vec::new();
         for (k, which) in ["m", "v"].iter().enumerate() {
             for (i, (st, &(inp, o))) in self.layers.iter().zip(&self.dims).enumerate() {
-                let (w, b) = if k == 0 { (&st.m_w, &st.m_b) } else { (&st.v_w, &st.v_b) };
-                out.push((format!("adam.{which}.{i}.weight"), vec![o, inp], transpose(w, inp, o)));
+                let (w, b) = if k == 0 {
+                    (&st.m_w, &st.m_b)
+                } else {
+                    (&st.v_w, &st.v_b)
+                };
+                out.push((
+                    format!("adam.{which}.{i}.weight"),
+                    vec![o, inp],
+                    transpose(w, inp, o),
+                ));
                 out.push((format!("adam.{which}.{i}.bias"), vec![o], b.clone()));
             }
         }
@@ -107,7 +115,12 @@ impl Adam {
     }
 
     /// Restore moments (shape-checked against `net`) and the step count.
-    pub fn import_named(cfg: AdamConfig, step: u64, tensors: &[NamedTensor], net: &Mlp) -> Result<Self, NnError> {
+    pub fn import_named(
+        cfg: AdamConfig,
+        step: u64,
+        tensors: &[NamedTensor],
+        net: &Mlp,
+    ) -> Result<Self, NnError> {
         let mut a = Adam::new(cfg, net);
         a.step = step;
         let dims = a.dims.clone();
@@ -140,7 +153,11 @@ impl Adam {
                         (_, "weight") => &mut st.v_w,
                         _ => &mut st.v_b,
                     };
-                    *dst = if suffix == "weight" { transpose(d, o, inp) } else { d.clone() };
+                    *dst = if suffix == "weight" {
+                        transpose(d, o, inp)
+                    } else {
+                        d.clone()
+                    };
                 }
             }
         }
@@ -153,10 +170,20 @@ impl Adam {
 }
 
 /// The element-wise update on one slice.
-fn adam_slice(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], [b1, b2, lr_t, eps_t]: [f32; 4]) {
+fn adam_slice(
+    p: &mut [f32],
+    g: &[f32],
+    m: &mut [f32],
+    v: &mut [f32],
+    [b1, b2, lr_t, eps_t]: [f32; 4],
+) {
     for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-        *m = b1 * *m + (1.0 - b1) * g;
-        *v = b2 * *v + (1.0 - b2) * g * g;
+        // Moments of weights whose gradient stays 0 (dead ReLUs) decay geometrically
+        // into subnormal floats, which are very slow on x86: flush them to 0 below 1e-30.
+        let mm = b1 * *m + (1.0 - b1) * g;
+        let vv = b2 * *v + (1.0 - b2) * g * g;
+        *m = if mm.abs() < 1e-30 { 0.0 } else { mm };
+        *v = if vv < 1e-30 { 0.0 } else { vv };
         *p -= lr_t * *m / (v.sqrt() + eps_t);
     }
 }
@@ -164,13 +191,21 @@ fn adam_slice(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], [b1, b2, l
 /// Large layers are split over the machine's threads (element-wise, so the result does
 /// not depend on the split).
 fn adam_par(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: [f32; 4]) {
-    let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).min(4);
+    let threads = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+        .min(4);
     if threads < 2 || p.len() < 1 << 16 {
         return adam_slice(p, g, m, v, c);
     }
     let chunk = p.len().div_ceil(threads);
     std::thread::scope(|s| {
-        for (((p, g), m), v) in p.chunks_mut(chunk).zip(g.chunks(chunk)).zip(m.chunks_mut(chunk)).zip(v.chunks_mut(chunk)) {
+        for (((p, g), m), v) in p
+            .chunks_mut(chunk)
+            .zip(g.chunks(chunk))
+            .zip(m.chunks_mut(chunk))
+            .zip(v.chunks_mut(chunk))
+        {
             s.spawn(move || adam_slice(p, g, m, v, c));
         }
     });
@@ -222,7 +257,15 @@ mod tests {
         // export/import round trip
         let named = adam.export_named();
         let names: Vec<_> = named.iter().map(|t| t.0.as_str()).collect();
-        assert_eq!(names, ["adam.m.0.weight", "adam.m.0.bias", "adam.v.0.weight", "adam.v.0.bias"]);
+        assert_eq!(
+            names,
+            [
+                "adam.m.0.weight",
+                "adam.m.0.bias",
+                "adam.v.0.weight",
+                "adam.v.0.bias"
+            ]
+        );
         let back = Adam::import_named(cfg, adam.step, &named, &net).unwrap();
         assert_eq!(back, adam);
     }

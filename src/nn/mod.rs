@@ -189,7 +189,12 @@ impl Mlp {
             let wh = transpose(&p.weight, p.outputs, p.inputs);
             let wt = dev.tensor_from_vec(wh.clone(), (p.inputs, p.outputs));
             let b = dev.tensor_from_vec(p.bias.clone(), (p.outputs,));
-            layers.push(Layer { wt, b, wh, bh: p.bias });
+            layers.push(Layer {
+                wt,
+                b,
+                wh,
+                bh: p.bias,
+            });
         }
         Ok(Mlp { dev, layers })
     }
@@ -226,7 +231,10 @@ impl Mlp {
         self.layers.len()
     }
     pub fn n_params(&self) -> usize {
-        self.layers.iter().map(|l| l.wt.shape().0 * l.wt.shape().1 + l.b.shape().0).sum()
+        self.layers
+            .iter()
+            .map(|l| l.wt.shape().0 * l.wt.shape().1 + l.b.shape().0)
+            .sum()
     }
 
     /// Copy every parameter of `other` (same sizes) into `self` (the hard target update).
@@ -245,7 +253,12 @@ impl Mlp {
     /// Forward on host buffers: per layer one dfdx matmul, then bias + ReLU in a host
     /// loop (cheaper than dfdx's broadcast add on runtime shapes). `save(i, h)` sees the
     /// input of layer `i`.
-    fn forward_host(&self, x: Vec<f32>, rows: usize, mut save: impl FnMut(usize, &[f32])) -> Vec<f32> {
+    fn forward_host(
+        &self,
+        x: Vec<f32>,
+        rows: usize,
+        mut save: impl FnMut(usize, &[f32]),
+    ) -> Vec<f32> {
         let n = self.layers.len();
         let mut h = x;
         for (i, l) in self.layers.iter().enumerate() {
@@ -278,7 +291,13 @@ impl Mlp {
     ///
     ///     Z_l = H_{l-1}·Wt_l + b_l,  H_l = relu(Z_l) (last layer: H_L = Z_L = Q)
     ///     dWt_l = H_{l-1}ᵀ·dZ_l,  db_l = Σ_rows dZ_l,  dZ_{l-1} = (dZ_l·Wt_lᵀ) ⊙ [H_{l-1} > 0]
-    pub fn loss_grads_with<F>(&self, x: &[f32], batch: usize, extra: &[f32], dloss_dq: F) -> (f32, Vec<f32>, MlpGrads)
+    pub fn loss_grads_with<F>(
+        &self,
+        x: &[f32],
+        batch: usize,
+        extra: &[f32],
+        dloss_dq: F,
+    ) -> (f32, Vec<f32>, MlpGrads)
     where
         F: FnOnce(&[f32], &[f32]) -> (f32, Vec<f32>),
     {
@@ -312,12 +331,19 @@ impl Mlp {
             let dzt = self.dev.tensor_from_vec(dz, (batch, o));
             let hv = std::mem::take(&mut saved[i]);
             let ht = self.dev.tensor_from_vec(hv, (batch, l.wt.shape().0));
-            let dwt = ht.clone().permute::<_, Axes2<1, 0>>().matmul(dzt.clone());
-            layers[i] = (to_host(&dwt), db);
-            if i > 0 {
+            // dWt and dH are independent: run them concurrently (each matmul also uses
+            // rayon's pool; two at once keep both cores busier than one 64-row matmul).
+            let (dwt, dh) = std::thread::scope(|sc| {
+                let dh = (i > 0).then(|| {
+                    let (dzt, wt) = (dzt.clone(), l.wt.clone());
+                    sc.spawn(move || to_host(&dzt.matmul(wt.permute::<_, Axes2<1, 0>>())))
+                });
+                let dwt = to_host(&ht.clone().permute::<_, Axes2<1, 0>>().matmul(dzt.clone()));
+                (dwt, dh.map(|h| h.join().expect("matmul thread")))
+            });
+            layers[i] = (dwt, db);
+            if let Some(mut d) = dh {
                 let hv = to_host(&ht);
-                let dh = dzt.matmul(l.wt.clone().permute::<_, Axes2<1, 0>>());
-                let mut d = to_host(&dh);
                 // ReLU': the layer input is H_{i-1} = relu(Z_{i-1}), so Z > 0 iff H > 0.
                 d.iter_mut().zip(&hv).for_each(|(d, &h)| {
                     if h <= 0.0 {
@@ -335,12 +361,19 @@ impl Mlp {
     /// The same gradients through dfdx's autodiff (`leaky_traced`, `backward`,
     /// `grads.get`) of `sum(Q ⊙ G)` with `G = dL/dQ` constant: the reference the
     /// hand-written backward is tested against.
-    pub fn loss_grads_autodiff<F>(&self, x: &[f32], batch: usize, dloss_dq: F) -> (f32, Vec<f32>, MlpGrads)
+    pub fn loss_grads_autodiff<F>(
+        &self,
+        x: &[f32],
+        batch: usize,
+        dloss_dq: F,
+    ) -> (f32, Vec<f32>, MlpGrads)
     where
         F: FnOnce(&[f32]) -> (f32, Vec<f32>),
     {
         assert_eq!(x.len(), batch * self.n_inputs(), "loss_grads: input length");
-        let x = self.dev.tensor_from_vec(x.to_vec(), (batch, self.n_inputs()));
+        let x = self
+            .dev
+            .tensor_from_vec(x.to_vec(), (batch, self.n_inputs()));
         let mut h = x.leaky_traced();
         let n = self.layers.len();
         for (i, l) in self.layers.iter().enumerate() {
@@ -376,7 +409,11 @@ impl Mlp {
     pub fn export_named(&self, prefix: &str) -> Vec<NamedTensor> {
         let mut out = Vec::new();
         for (i, p) in self.layer_params().into_iter().enumerate() {
-            out.push((format!("{prefix}.{i}.weight"), vec![p.outputs, p.inputs], p.weight));
+            out.push((
+                format!("{prefix}.{i}.weight"),
+                vec![p.outputs, p.inputs],
+                p.weight,
+            ));
             out.push((format!("{prefix}.{i}.bias"), vec![p.outputs], p.bias));
         }
         out
@@ -570,9 +607,17 @@ mod tests {
         let x: Vec<f32> = (0..batch * 4).map(|_| rng.gen_range(-1.0..1.0)).collect();
         let c: Vec<f32> = (0..batch * 3).map(|_| rng.gen_range(-1.0..1.0)).collect();
         // loss = Σ c ⊙ q²/2 (non-linear in q)
-        let loss_of = |q: &[f32]| -> f64 { q.iter().zip(&c).map(|(&q, &c)| 0.5 * c as f64 * (q as f64).powi(2)).sum() };
+        let loss_of = |q: &[f32]| -> f64 {
+            q.iter()
+                .zip(&c)
+                .map(|(&q, &c)| 0.5 * c as f64 * (q as f64).powi(2))
+                .sum()
+        };
         let (_, _, grads) = net.loss_grads(&x, batch, |q| {
-            (loss_of(q) as f32, q.iter().zip(&c).map(|(q, c)| q * c).collect())
+            (
+                loss_of(q) as f32,
+                q.iter().zip(&c).map(|(q, c)| q * c).collect(),
+            )
         });
         let params = net.layer_params();
         let h = 1e-2f32;
@@ -595,14 +640,20 @@ mod tests {
                 } else {
                     grads.layers[li].1[k - p.weight.len()]
                 } as f64;
-                assert!((fd - an).abs() < 2e-3 + 1e-2 * an.abs(), "layer {li} param {k}: fd {fd} vs {an}");
+                assert!(
+                    (fd - an).abs() < 2e-3 + 1e-2 * an.abs(),
+                    "layer {li} param {k}: fd {fd} vs {an}"
+                );
                 checked += 1;
             }
         }
         assert_eq!(checked, net.n_params());
         // the hand-written backward equals dfdx's autodiff
         let (_, _, auto) = net.loss_grads_autodiff(&x, batch, |q| {
-            (loss_of(q) as f32, q.iter().zip(&c).map(|(q, c)| q * c).collect())
+            (
+                loss_of(q) as f32,
+                q.iter().zip(&c).map(|(q, c)| q * c).collect(),
+            )
         });
         for (a, b) in grads.layers.iter().zip(&auto.layers) {
             for (u, v) in a.0.iter().chain(&a.1).zip(b.0.iter().chain(&b.1)) {

@@ -145,7 +145,10 @@ impl Storage {
         self.next_obs[i * n..(i + 1) * n].copy_from_slice(t.next_obs);
         self.reward[i] = t.reward;
         self.terminated[i] = t.terminated as u8;
-        for (d, &a) in self.actions[i * self.slots..(i + 1) * self.slots].iter_mut().zip(t.actions) {
+        for (d, &a) in self.actions[i * self.slots..(i + 1) * self.slots]
+            .iter_mut()
+            .zip(t.actions)
+        {
             *d = u16::try_from(a).expect("action index fits u16");
         }
         self.next = (i + 1) % self.capacity;
@@ -164,10 +167,15 @@ impl Storage {
         b.actions.clear();
         for &i in indices {
             b.obs.extend_from_slice(&self.obs[i * n..(i + 1) * n]);
-            b.next_obs.extend_from_slice(&self.next_obs[i * n..(i + 1) * n]);
+            b.next_obs
+                .extend_from_slice(&self.next_obs[i * n..(i + 1) * n]);
             b.reward.push(self.reward[i]);
             b.terminated.push(self.terminated[i] != 0);
-            b.actions.extend(self.actions[i * self.slots..(i + 1) * self.slots].iter().map(|&a| a as usize));
+            b.actions.extend(
+                self.actions[i * self.slots..(i + 1) * self.slots]
+                    .iter()
+                    .map(|&a| a as usize),
+            );
         }
     }
 }
@@ -183,7 +191,9 @@ impl Replay {
     pub fn new(cfg: &ReplayConfig, n_in: usize, slots: usize) -> Self {
         match cfg.kind {
             ReplayKind::Uniform => Replay::Uniform(UniformReplay::new(cfg.capacity, n_in, slots)),
-            ReplayKind::Prioritized => Replay::Prioritized(PrioritizedReplay::new(cfg, n_in, slots)),
+            ReplayKind::Prioritized => {
+                Replay::Prioritized(PrioritizedReplay::new(cfg, n_in, slots))
+            }
         }
     }
     pub fn len(&self) -> usize {

@@ -51,7 +51,10 @@ impl PrioritizedReplay {
 
     /// Stratified sample of `n` with IS weights for exponent `beta`.
     pub fn sample_into(&mut self, n: usize, beta: f64, rng: &mut impl Rng, b: &mut Batch) {
-        assert!(!self.is_empty(), "prioritized replay: sample from empty memory");
+        assert!(
+            !self.is_empty(),
+            "prioritized replay: sample from empty memory"
+        );
         self.tree.sample_stratified(n, rng, &mut self.idx);
         self.storage.gather(&self.idx, b);
         is_weights(&self.tree, &self.idx, self.len(), beta, &mut b.weights);
@@ -139,7 +142,12 @@ mod tests {
         push(&mut r, 2); // new at max p = 4 -> 4^0.5 = 2
         assert!((r.tree().get(2) - 2.0).abs() < 1e-6);
         let mut b = Batch::default();
-        r.sample_into(3, 0.5, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0), &mut b);
+        r.sample_into(
+            3,
+            0.5,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(0),
+            &mut b,
+        );
         assert_eq!(b.len(), 3);
         assert!(b.weights.iter().all(|&w| w > 0.0 && w <= 1.0));
         assert!(b.weights.contains(&1.0));
@@ -170,7 +178,11 @@ mod tests {
         }
         for i in 0..3 {
             let e = n as f64 * q[i] / s;
-            assert!((counts[i] - e).abs() < 5.0 * e.sqrt() + 1.0, "{i}: {} vs {e}", counts[i]);
+            assert!(
+                (counts[i] - e).abs() < 5.0 * e.sqrt() + 1.0,
+                "{i}: {} vs {e}",
+                counts[i]
+            );
         }
     }
 }

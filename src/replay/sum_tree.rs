@@ -42,7 +42,10 @@ impl SumTree {
     /// Set leaf `i` to `p >= 0`, O(log n).
     pub fn set(&mut self, i: usize, p: f64) {
         assert!(i < self.capacity, "sum tree index {i} out of range");
-        assert!(p >= 0.0 && p.is_finite(), "sum tree priority must be finite and >= 0, got {p}");
+        assert!(
+            p >= 0.0 && p.is_finite(),
+            "sum tree priority must be finite and >= 0, got {p}"
+        );
         let mut k = self.cap2 + i;
         self.nodes[k] = p;
         while k > 1 {
@@ -125,14 +128,21 @@ mod tests {
             let mut leaves = vec![0.0f64; cap];
             for _ in 0..5000 {
                 let i = rng.gen_range(0..cap);
-                let p = if rng.gen_bool(0.1) { 0.0 } else { rng.gen_range(0.0..5.0) };
+                let p = if rng.gen_bool(0.1) {
+                    0.0
+                } else {
+                    rng.gen_range(0.0..5.0)
+                };
                 t.set(i, p);
                 leaves[i] = p;
                 let s: f64 = leaves.iter().sum();
                 assert!((t.total() - s).abs() < 1e-9 * s.max(1.0), "cap {cap}");
                 if s > 0.0 {
                     let leaf = t.find(rng.gen_range(0.0..s));
-                    assert!(leaf < cap && leaves[leaf] > 0.0, "cap {cap} found empty leaf {leaf}");
+                    assert!(
+                        leaf < cap && leaves[leaf] > 0.0,
+                        "cap {cap} found empty leaf {leaf}"
+                    );
                 }
             }
         }
@@ -159,7 +169,10 @@ mod tests {
         for (i, &c) in counts.iter().enumerate() {
             let expect = draws as f64 * (i + 1) as f64 / 36.0;
             let sd = (draws as f64 * (i + 1) as f64 / 36.0).sqrt();
-            assert!((c as f64 - expect).abs() < 5.0 * sd, "leaf {i}: {c} vs {expect}");
+            assert!(
+                (c as f64 - expect).abs() < 5.0 * sd,
+                "leaf {i}: {c} vs {expect}"
+            );
         }
     }
 
