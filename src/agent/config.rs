@@ -291,7 +291,7 @@ impl AgentConfig {
                 ));
             }
         }
-        if !(self.adam_eps > 0.0) {
+        if self.adam_eps.is_nan() || self.adam_eps <= 0.0 {
             return Err(err(
                 format!("{p}.adam_eps"),
                 format!("must be > 0 (got {})", self.adam_eps),

@@ -133,7 +133,7 @@ pub struct Mlp {
 impl Mlp {
     /// A fresh net with layer sizes `[in, hidden.., out]`, Keras-like uniform init.
     pub fn new(sizes: &[usize], rng: &mut impl Rng) -> Result<Self, NnError> {
-        if sizes.len() < 2 || sizes.iter().any(|&s| s == 0) {
+        if sizes.len() < 2 || sizes.contains(&0) {
             return Err(NnError::Network(format!(
                 "layer sizes must be >= 2 entries, all > 0 (got {sizes:?})"
             )));
