@@ -102,10 +102,11 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
         1e3 * dt / opts.updates as f64
     ));
     let peak_64 = matmul_gflops(64, 1024, 1024, 200);
+    let peak_128 = matmul_gflops(128, 1024, 1024, 100);
     let peak_big = matmul_gflops(1024, 1024, 1024, 10);
     lines.push(format!(
-        "dfdx matmul: [64,1024]x[1024,1024] {peak_64:.1} GFLOP/s, [1024,1024]x[1024,1024] {peak_big:.1} GFLOP/s; update reaches {:.0}% of the 64-row rate",
-        100.0 * gflops / peak_64
+        "dfdx matmul: [64,1024]x[1024,1024] {peak_64:.1} GFLOP/s, [128,1024]x[1024,1024] {peak_128:.1}, [1024,1024]x[1024,1024] {peak_big:.1} GFLOP/s; the update runs at {:.0}% of the 1024^3 rate",
+        100.0 * gflops / peak_big
     ));
     for k in [1usize, 8, 32] {
         let obs: Vec<f32> = (0..k * n_in).map(|_| rng.gen_range(-1.0..1.0)).collect();
@@ -118,6 +119,29 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
         let us = t.elapsed().as_secs_f64() * 1e6 / opts.act_iters as f64;
         lines.push(format!(
             "act (batched forward + eps-greedy) for {k:>2} states: {us:.1} us"
+        ));
+    }
+    // The E1 net (11-1024-512-9) for comparison.
+    let e1 = Layout::new(
+        (0..11).map(|i| format!("in:{i}")).collect(),
+        &["A_0".into(), "A_1".into(), "A_2".into()],
+        3,
+    )
+    .expect("e1 layout");
+    let mut e1cfg = AgentConfig::default();
+    e1cfg.replay.capacity = 1000;
+    let mut e1agent = Agent::new(e1cfg, e1, 3).expect("e1 agent");
+    for k in [1usize, 8, 32] {
+        let obs: Vec<f32> = (0..k * 11).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        let eps = vec![vec![0.1; 3]; k];
+        e1agent.act(&obs, Some(&eps));
+        let t = Instant::now();
+        for _ in 0..opts.act_iters {
+            std::hint::black_box(e1agent.act(&obs, Some(&eps)));
+        }
+        let us = t.elapsed().as_secs_f64() * 1e6 / opts.act_iters as f64;
+        lines.push(format!(
+            "act on the E1 net 11-1024-512-9 for {k:>2} states: {us:.1} us"
         ));
     }
     let cap = 300_000;

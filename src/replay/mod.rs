@@ -225,3 +225,22 @@ impl Replay {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn memory_for_the_e8_net() {
+        // 15 inputs; single mode 1 action slot, simultaneous 7 (one per actuator)
+        assert_eq!(Storage::bytes_per_transition(15, 1), 127);
+        assert_eq!(Storage::bytes_per_transition(15, 7), 139);
+        let s = Storage::new(1000, 15, 7);
+        let bytes = s.obs.len() * 4
+            + s.next_obs.len() * 4
+            + s.reward.len() * 4
+            + s.terminated.len()
+            + s.actions.len() * 2;
+        assert_eq!(bytes, 139 * 1000);
+    }
+}
