@@ -16,6 +16,27 @@ pub enum Command {
         #[command(subcommand)]
         command: EnvCommand,
     },
+    /// Run every stage of a curriculum that is not up to date.
+    Run(RunArgs),
+    /// Validate a curriculum file (nothing runs, nothing is written).
+    Validate {
+        file: PathBuf,
+    },
+    /// The stage graph with each stage's status.
+    Dag {
+        file: PathBuf,
+        /// Graphviz output.
+        #[arg(long)]
+        dot: bool,
+        /// Mermaid output.
+        #[arg(long)]
+        mermaid: bool,
+        /// Where checkpoints live.
+        #[arg(long, default_value = "checkpoints")]
+        checkpoints: PathBuf,
+    },
+    /// Greedy success rate of a checkpoint on its own task (or an overridden one).
+    Eval(EvalArgs),
     /// Network surgery: add/remove fingers or widen layers; writes a new checkpoint.
     Graft(GraftArgs),
     /// Show a checkpoint (layout, lineage, tensors) or a curriculum folder (stages).
@@ -32,6 +53,60 @@ pub enum Command {
         #[arg(long, default_value_t = 2)]
         threads: usize,
     },
+}
+
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// The curriculum file.
+    pub file: PathBuf,
+    /// Show what would run and why; train nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Rerun this stage (and so everything downstream); repeatable.
+    #[arg(long)]
+    pub force: Vec<String>,
+    /// Run only this stage (its parents must be up to date).
+    #[arg(long)]
+    pub only: Option<String>,
+    /// Run this stage and everything downstream of it.
+    #[arg(long = "from")]
+    pub from_stage: Option<String>,
+    /// Stages to run at once (independent branches).
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Run downstream stages even when a parent's `until` was not met.
+    #[arg(long)]
+    pub keep_going: bool,
+    /// Override the curriculum's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Where checkpoints are written.
+    #[arg(long, default_value = "checkpoints")]
+    pub checkpoints: PathBuf,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct EvalArgs {
+    pub checkpoint: PathBuf,
+    #[arg(long, default_value_t = 100)]
+    pub episodes: u64,
+    #[arg(long, default_value_t = 12345)]
+    pub seed: u64,
+    /// Override the object: a shape, or several separated by commas.
+    #[arg(long)]
+    pub object: Option<String>,
+    /// Override the start height: a value or LO,HI.
+    #[arg(long)]
+    pub start_height: Option<String>,
+    #[arg(long)]
+    pub goal_height: Option<f64>,
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Envs evaluated together.
+    #[arg(long, default_value_t = 2)]
+    pub envs: usize,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, clap::Args)]

@@ -1,6 +1,6 @@
 //! What each CLI command does (kept out of main.rs so it stays a few lines).
 use crate::checkpoint::{file_hash, Checkpoint};
-use crate::cli::{Cli, Command, EnvCommand, GraftArgs, InspectArgs};
+use crate::cli::{Cli, Command, EnvCommand, EvalArgs, GraftArgs, InspectArgs, RunArgs};
 use crate::hand::Hand;
 use crate::mujoco::{Data, Model};
 use anyhow::Context;
@@ -23,6 +23,18 @@ pub struct Exit {
 pub fn run(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
         Command::Env { command: EnvCommand::Check { target } } => env_check(&target),
+        Command::Run(a) => run_curriculum(&a),
+        Command::Validate { file } => {
+            let cur = load_curriculum(&file, None)?;
+            println!("{}: ok ({} stages: {})", file.display(), cur.stages.len(), cur.stages.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "));
+            Ok(0)
+        }
+        Command::Dag { file, dot, mermaid, checkpoints } => {
+            let cur = load_curriculum(&file, None)?;
+            print!("{}", crate::pipeline::show::dag(&cur, &checkpoints, dot, mermaid)?);
+            Ok(0)
+        }
+        Command::Eval(a) => eval(&a),
         Command::Graft(a) => graft(&a),
         Command::Inspect(a) => inspect(&a),
         Command::Bench { what, seconds, threads } => bench(&what, seconds, threads),
@@ -223,6 +235,100 @@ fn inspect(a: &InspectArgs) -> anyhow::Result<i32> {
         println!("{}", serde_json::to_string_pretty(&crate::inspect::json(&ck, &name, &hash))?);
     } else {
         print!("{}", crate::inspect::render(&ck, &name, &hash));
+    }
+    Ok(0)
+}
+
+fn load_curriculum(file: &Path, seed: Option<u64>) -> anyhow::Result<crate::pipeline::spec::Curriculum> {
+    crate::pipeline::spec::load_with_seed(file, seed).map_err(bad_input)
+}
+
+fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
+    use crate::pipeline::runner::{run, RunOptions};
+    let cur = load_curriculum(&a.file, a.seed)?;
+    let opts = RunOptions {
+        dry_run: a.dry_run,
+        force: a.force.clone(),
+        only: a.only.clone(),
+        from: a.from_stage.clone(),
+        jobs: a.jobs,
+        keep_going: a.keep_going,
+        root: a.checkpoints.clone(),
+    };
+    println!("curriculum {} ({}), checkpoints in {}", cur.name, a.file.display(), crate::pipeline::runner::curriculum_dir(&cur, &a.checkpoints).display());
+    let report = run(&cur, &opts)?;
+    if let Some(s) = &report.interrupted {
+        return Err(anyhow::Error::new(Exit {
+            code: 130,
+            message: format!("interrupted during stage `{s}`; its latest.safetensors is saved. Resume with: curriculum run {}", a.file.display()),
+        }));
+    }
+    if a.dry_run {
+        return Ok(0);
+    }
+    if !report.until_not_met.is_empty() && !a.keep_going {
+        let blocked = if report.blocked.is_empty() { String::new() } else { format!("; not started: {}", report.blocked.join(", ")) };
+        return Err(anyhow::Error::new(Exit {
+            code: 3,
+            message: format!(
+                "stage(s) {} did not reach their `until` success rate{blocked}. Raise the budget, or pass --keep-going to train downstream stages anyway",
+                report.until_not_met.join(", ")
+            ),
+        }));
+    }
+    println!("done: {} stage(s) trained, {} already up to date", report.trained.len(), report.up_to_date.len());
+    Ok(0)
+}
+
+fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
+    use crate::env::task::{ObjectChoice, ObjectSpec, Shape, ValueOrRange};
+    let object = match &a.object {
+        None => None,
+        Some(s) => {
+            let mut v = Vec::new();
+            for part in s.split(',') {
+                let shape: Shape = serde_yaml::from_str(part.trim()).map_err(|_| bad_input(format!("--object: unknown shape `{part}` (sphere, cube, ellipsoid, cuboid, cylinder)")))?;
+                v.push(ObjectSpec::Shape(shape));
+            }
+            Some(if v.len() == 1 { ObjectChoice::One(v.remove(0)) } else { ObjectChoice::Many(v) })
+        }
+    };
+    let start = match &a.start_height {
+        None => None,
+        Some(s) => {
+            let parts: Vec<Result<f64, _>> = s.split(',').map(|p| p.trim().parse::<f64>()).collect();
+            match parts.as_slice() {
+                [Ok(v)] => Some(ValueOrRange::Value(*v)),
+                [Ok(lo), Ok(hi)] => Some(ValueOrRange::Range([*lo, *hi])),
+                _ => return Err(bad_input(format!("--start-height `{s}`: a value or LO,HI"))),
+            }
+        }
+    };
+    let r = crate::pipeline::eval::evaluate(
+        &a.checkpoint,
+        None,
+        |t| {
+            if let Some(o) = object {
+                t.object = o;
+            }
+            if let Some(s) = start {
+                t.start_height = s;
+            }
+            if let Some(g) = a.goal_height {
+                t.goal_height = g;
+            }
+            if let Some(n) = a.steps {
+                t.steps = n;
+            }
+        },
+        a.episodes,
+        a.seed,
+        a.envs,
+    )?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{}", crate::pipeline::eval::render(&r));
     }
     Ok(0)
 }

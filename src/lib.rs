@@ -14,6 +14,7 @@ pub mod env;
 pub mod hand;
 pub mod inspect;
 pub mod layout;
+pub mod metrics;
 #[allow(unsafe_code)]
 pub mod mujoco;
 pub mod nn;

@@ -96,6 +96,21 @@ pub fn train<E: Env>(
     agent: &mut Agent,
     envs: &mut [E],
     opts: &TrainOptions,
+    on_episode: impl FnMut(&EpisodeMetrics) -> Control,
+) -> Result<TrainSummary, EnvError> {
+    train_with_stop(agent, envs, opts, opts.end_episode, None, on_episode)
+}
+
+/// [`train`] for one chunk of a longer stage: β anneals over `0..schedule_end` (the
+/// stage's whole budget) rather than the chunk, and `stop` (Ctrl-C) is checked before
+/// every env step — when it is set the run returns at once with `stopped`, dropping the
+/// episodes still running (they are rerun on resume).
+pub fn train_with_stop<E: Env>(
+    agent: &mut Agent,
+    envs: &mut [E],
+    opts: &TrainOptions,
+    schedule_end: u64,
+    stop: Option<&std::sync::atomic::AtomicBool>,
     mut on_episode: impl FnMut(&EpisodeMetrics) -> Control,
 ) -> Result<TrainSummary, EnvError> {
     let k = envs.len();
@@ -105,7 +120,7 @@ pub fn train<E: Env>(
     let mut running: Vec<Option<Running>> = (0..k).map(|_| None).collect();
     let mut next_ep = opts.first_episode;
     let mut finished = 0;
-    let end = opts.end_episode.max(1);
+    let end = schedule_end.max(1);
     let start = |agent: &Agent, ep: u64| Running {
         episode: ep,
         eps: agent.epsilons(ep),
@@ -133,6 +148,9 @@ pub fn train<E: Env>(
         let active: Vec<usize> = (0..k).filter(|&i| running[i].is_some()).collect();
         if active.is_empty() {
             return Ok(summary(agent, next_ep, finished, false));
+        }
+        if stop.is_some_and(|f| f.load(std::sync::atomic::Ordering::SeqCst)) {
+            return Ok(summary(agent, next_ep, finished, true));
         }
         let mut batch_obs = Vec::with_capacity(active.len() * n_in);
         let mut eps = Vec::with_capacity(active.len());

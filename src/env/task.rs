@@ -73,7 +73,7 @@ impl Shape {
 /// ellipsoid [rx, ry, rz]; cuboid [hx, hy, hz] (half-extents); cylinder [r, half_height].
 /// Without `size`, the hand's default size for that shape is used.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
+#[serde(untagged, deny_unknown_fields)]
 pub enum ObjectSpec {
     Shape(Shape),
     Sized {

@@ -1,6 +1,10 @@
 //! The curriculum pipeline: spec (YAML), DAG, runner, lock file.
+pub mod dag;
+pub mod eval;
+pub mod show;
+pub mod lock;
+pub mod nets;
+pub mod runner;
+pub mod spec;
 
-/// `curriculum inspect DIR`: one row per stage (filled in by the runner's lock file).
-pub fn inspect_dir(dir: &std::path::Path, _json: bool) -> anyhow::Result<i32> {
-    anyhow::bail!("{}: inspecting a curriculum folder needs its curriculum.lock (not written yet)", dir.display())
-}
+pub use show::inspect_dir;

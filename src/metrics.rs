@@ -1,0 +1,206 @@
+//! Per-episode records (CSV), the success moving average, and learning-curve plots (SVG).
+use crate::agent::train::EpisodeMetrics;
+use std::collections::VecDeque;
+use std::io::Write;
+use std::path::Path;
+
+pub const CSV_HEADER: &str = "episode,env,total_reward,success,length,mean_max_q,epsilon,mean_loss,steps,updates,unstable,success_rate";
+
+/// Success rate over the last `window` episodes.
+#[derive(Debug, Clone)]
+pub struct MovingRate {
+    window: usize,
+    buf: VecDeque<bool>,
+    hits: usize,
+}
+
+impl MovingRate {
+    pub fn new(window: usize) -> MovingRate {
+        MovingRate { window: window.max(1), buf: VecDeque::new(), hits: 0 }
+    }
+    pub fn push(&mut self, success: bool) {
+        self.buf.push_back(success);
+        self.hits += success as usize;
+        if self.buf.len() > self.window {
+            self.hits -= self.buf.pop_front().unwrap_or(false) as usize;
+        }
+    }
+    pub fn rate(&self) -> f64 {
+        if self.buf.is_empty() {
+            0.0
+        } else {
+            self.hits as f64 / self.buf.len() as f64
+        }
+    }
+    /// The window is full (the rate is over `window` episodes).
+    pub fn full(&self) -> bool {
+        self.buf.len() >= self.window
+    }
+}
+
+/// One CSV row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    pub episode: u64,
+    pub env: usize,
+    pub total_reward: f64,
+    pub success: bool,
+    pub length: u64,
+    pub mean_max_q: f64,
+    pub epsilon: f64,
+    pub mean_loss: f64,
+    pub steps: u64,
+    pub updates: u64,
+    pub unstable: bool,
+    pub success_rate: f64,
+}
+
+impl Row {
+    pub fn from_metrics(m: &EpisodeMetrics, success_rate: f64) -> Row {
+        Row {
+            episode: m.episode,
+            env: m.env,
+            total_reward: m.total_reward,
+            success: m.success,
+            length: m.length,
+            mean_max_q: m.mean_max_q,
+            epsilon: m.epsilon,
+            mean_loss: m.mean_loss,
+            steps: m.steps,
+            updates: m.updates,
+            unstable: m.unstable,
+            success_rate,
+        }
+    }
+
+    pub fn to_csv(&self) -> String {
+        format!(
+            "{},{},{:.4},{},{},{:.5},{:.5},{:.6},{},{},{},{:.4}",
+            self.episode,
+            self.env,
+            self.total_reward,
+            self.success as u8,
+            self.length,
+            self.mean_max_q,
+            self.epsilon,
+            self.mean_loss,
+            self.steps,
+            self.updates,
+            self.unstable as u8,
+            self.success_rate
+        )
+    }
+
+    pub fn parse(line: &str) -> Option<Row> {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 12 {
+            return None;
+        }
+        Some(Row {
+            episode: f[0].parse().ok()?,
+            env: f[1].parse().ok()?,
+            total_reward: f[2].parse().ok()?,
+            success: f[3] == "1",
+            length: f[4].parse().ok()?,
+            mean_max_q: f[5].parse().ok()?,
+            epsilon: f[6].parse().ok()?,
+            mean_loss: f[7].parse().unwrap_or(f64::NAN),
+            steps: f[8].parse().ok()?,
+            updates: f[9].parse().ok()?,
+            unstable: f[10] == "1",
+            success_rate: f[11].parse().ok()?,
+        })
+    }
+}
+
+/// Read a metrics file (rows that do not parse are skipped).
+pub fn read_csv(path: &Path) -> std::io::Result<Vec<Row>> {
+    let text = std::fs::read_to_string(path)?;
+    Ok(text.lines().skip(1).filter_map(Row::parse).collect())
+}
+
+/// Rewrite a metrics file keeping only episodes `< keep` (resume after an interrupt).
+pub fn truncate_csv(path: &Path, keep: u64) -> std::io::Result<Vec<Row>> {
+    let rows: Vec<Row> = if path.exists() { read_csv(path)? } else { Vec::new() };
+    let rows: Vec<Row> = rows.into_iter().filter(|r| r.episode < keep).collect();
+    let mut text = String::from(CSV_HEADER);
+    text.push('\n');
+    for r in &rows {
+        text.push_str(&r.to_csv());
+        text.push('\n');
+    }
+    std::fs::write(path, text)?;
+    Ok(rows)
+}
+
+/// Append-only CSV writer (flushed every row so a killed run keeps its metrics).
+pub struct CsvWriter {
+    f: std::fs::File,
+}
+
+impl CsvWriter {
+    pub fn append(path: &Path) -> std::io::Result<CsvWriter> {
+        let new = !path.exists() || std::fs::metadata(path)?.len() == 0;
+        let mut f = std::fs::OpenOptions::new().create(true).append(true).open(path)?;
+        if new {
+            writeln!(f, "{CSV_HEADER}")?;
+        }
+        Ok(CsvWriter { f })
+    }
+    pub fn write(&mut self, r: &Row) -> std::io::Result<()> {
+        writeln!(self.f, "{}", r.to_csv())
+    }
+}
+
+/// Episodes until the moving success rate first reaches `level` (with a full window).
+pub fn first_reaching(rows: &[Row], level: f64, window: usize) -> Option<u64> {
+    let mut m = MovingRate::new(window);
+    for (i, r) in rows.iter().enumerate() {
+        m.push(r.success);
+        if m.full() && m.rate() >= level {
+            return Some(i as u64 + 1);
+        }
+    }
+    None
+}
+
+/// Learning curve: success-rate moving average, episode reward and mean max-Q against
+/// episode, as an SVG (no fonts needed).
+pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    let root = SVGBackend::new(path, (900, 720)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 20))?;
+    let panels = root.split_evenly((3, 1));
+    let n = rows.len().max(2) as f64;
+    let x = |r: &Row| r.episode as f64;
+    let series: [(&str, Vec<(f64, f64)>, RGBColor); 3] = [
+        ("success rate (moving average)", rows.iter().map(|r| (x(r), r.success_rate)).collect(), RGBColor(31, 119, 180)),
+        ("episode reward", rows.iter().map(|r| (x(r), r.total_reward)).collect(), RGBColor(44, 160, 44)),
+        ("mean max Q", rows.iter().map(|r| (x(r), if r.mean_max_q.is_finite() { r.mean_max_q } else { 0.0 })).collect(), RGBColor(214, 39, 40)),
+    ];
+    let x0 = rows.first().map(x).unwrap_or(0.0);
+    let x1 = rows.last().map(x).unwrap_or(n).max(x0 + 1.0);
+    for (panel, (label, pts, color)) in panels.iter().zip(series) {
+        let (mut lo, mut hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
+        if label.starts_with("success") {
+            (lo, hi) = (0.0, 1.0);
+        }
+        if !lo.is_finite() || !hi.is_finite() {
+            (lo, hi) = (0.0, 1.0);
+        }
+        if hi - lo < 1e-9 {
+            hi = lo + 1.0;
+        }
+        let mut chart = ChartBuilder::on(panel)
+            .margin(8)
+            .x_label_area_size(28)
+            .y_label_area_size(56)
+            .caption(label, ("sans-serif", 15))
+            .build_cartesian_2d(x0..x1, lo..hi)?;
+        chart.configure_mesh().x_desc("episode").light_line_style(WHITE.mix(0.0)).draw()?;
+        chart.draw_series(LineSeries::new(pts, &color))?;
+    }
+    root.present()?;
+    Ok(())
+}

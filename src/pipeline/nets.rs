@@ -1,0 +1,70 @@
+//! Agent <-> checkpoint.
+use crate::agent::config::AgentConfig;
+use crate::agent::{Agent, Counters};
+use crate::checkpoint::{Checkpoint, Metadata, Tensor};
+use crate::layout::Layout;
+use serde::{Deserialize, Serialize};
+
+/// What `Metadata::resume` holds for an exact resume.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ResumeState {
+    pub rng: rand_chacha::ChaCha8Rng,
+    pub counters: Counters,
+    /// The next episode to run.
+    pub next_episode: u64,
+}
+
+/// Everything of the agent (online, target, Adam, RNG, counters) as a checkpoint.
+pub fn to_checkpoint(agent: &Agent, mut meta: Metadata, next_episode: u64) -> Checkpoint {
+    let tensors = agent
+        .export_tensors()
+        .into_iter()
+        .map(|(n, s, d)| (n, Tensor::new(s, d)))
+        .collect();
+    meta.adam_step = Some(agent.adam().step);
+    meta.updates = agent.counters().updates;
+    meta.steps = agent.counters().steps;
+    meta.agent = serde_json::to_value(agent.config()).ok();
+    meta.resume = serde_json::to_value(ResumeState {
+        rng: agent.rng().clone(),
+        counters: agent.counters(),
+        next_episode,
+    })
+    .ok();
+    Checkpoint { meta, tensors }
+}
+
+/// Rebuild an agent. `exact`: also restore Adam, RNG and counters (resume); otherwise
+/// the online weights seed both networks and Adam starts fresh (a new stage).
+pub fn agent_from(ck: &Checkpoint, cfg: AgentConfig, layout: Layout, seed: u64, exact: bool) -> anyhow::Result<Agent> {
+    let mut named: Vec<(String, Vec<usize>, Vec<f32>)> = Vec::new();
+    for (k, t) in &ck.tensors {
+        if k.starts_with("q.") {
+            named.push((k.clone(), t.shape.clone(), t.data.clone()));
+            if !exact || !ck.has("target") {
+                named.push((k.replacen("q.", "target.", 1), t.shape.clone(), t.data.clone()));
+            }
+        } else if exact && (k.starts_with("target.") || k.starts_with("adam.")) {
+            named.push((k.clone(), t.shape.clone(), t.data.clone()));
+        }
+    }
+    let step = if exact { ck.meta.adam_step.unwrap_or(0) } else { 0 };
+    let mut agent = Agent::from_tensors(cfg, layout, &named, step, seed)?;
+    if exact {
+        if let Some(r) = ck.meta.resume.clone().and_then(|v| serde_json::from_value::<ResumeState>(v).ok()) {
+            agent.set_rng(r.rng);
+            agent.set_counters(r.counters);
+        }
+    }
+    Ok(agent)
+}
+
+/// The next episode recorded in a checkpoint (0 when none).
+pub fn next_episode(ck: &Checkpoint) -> u64 {
+    ck.meta
+        .resume
+        .clone()
+        .and_then(|v| serde_json::from_value::<ResumeState>(v).ok())
+        .map(|r| r.next_episode)
+        .unwrap_or(ck.meta.episodes)
+}

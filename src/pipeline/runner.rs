@@ -1,0 +1,705 @@
+//! `curriculum run`: bring every stage up to date, the way a build tool would.
+//!
+//! Each stage has a fingerprint (hash of its resolved spec, its parents' fingerprints,
+//! its seed, the format version and the hand's files). The lock file records per stage
+//! the fingerprint, the checkpoint hash and the outcome; a stage whose fingerprint and
+//! checkpoint match is skipped, a change reruns it and everything downstream.
+use super::lock::{Entry, Lock, Outcome};
+use super::nets;
+use super::spec::{Curriculum, Stage, StageKind};
+use crate::checkpoint::{file_hash, hex, Checkpoint, Expect, Metadata, FORMAT_VERSION};
+use crate::env::{Env, GraspEnv};
+use crate::metrics::{CsvWriter, MovingRate, Row};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use sha2::{Digest, Sha256};
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+/// Set by Ctrl-C / SIGTERM; training loops stop at the next step and write `latest`.
+pub static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Install the Ctrl-C / SIGTERM handler once.
+pub fn install_interrupt_handler() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = ctrlc::set_handler(|| {
+            if STOP.swap(true, Ordering::SeqCst) {
+                eprintln!("\nsecond interrupt: exiting now (the last checkpoint is intact)");
+                std::process::exit(130);
+            }
+            eprintln!("\ninterrupt: finishing the current step and writing latest.safetensors ...");
+        });
+    });
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    pub dry_run: bool,
+    pub force: Vec<String>,
+    pub only: Option<String>,
+    pub from: Option<String>,
+    pub jobs: usize,
+    pub keep_going: bool,
+    /// Where curricula write: `<root>/<curriculum>/<stage>/`.
+    pub root: PathBuf,
+}
+
+/// Why a stage would run.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Reason {
+    New,
+    Changed,
+    ParentChanged,
+    ParentRerun(String),
+    Incomplete,
+    CheckpointMissing,
+    CheckpointModified,
+    ParentCheckpointChanged,
+    Forced,
+}
+
+impl std::fmt::Display for Reason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Reason::New => write!(f, "new"),
+            Reason::Changed => write!(f, "changed"),
+            Reason::ParentChanged => write!(f, "parent changed"),
+            Reason::ParentRerun(p) => write!(f, "parent `{p}` will rerun"),
+            Reason::Incomplete => write!(f, "incomplete: resumes from latest.safetensors"),
+            Reason::CheckpointMissing => write!(f, "checkpoint missing"),
+            Reason::CheckpointModified => write!(f, "checkpoint modified since it was written"),
+            Reason::ParentCheckpointChanged => write!(f, "parent checkpoint changed"),
+            Reason::Forced => write!(f, "forced"),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Status {
+    UpToDate(Outcome),
+    WouldRun(Reason),
+    /// Not selected by --only/--from (and not needed).
+    Skipped,
+    /// A parent's `until` was not met (no --keep-going).
+    Blocked(String),
+}
+
+impl std::fmt::Display for Status {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Status::UpToDate(Outcome::Done) => write!(f, "up to date"),
+            Status::UpToDate(o) => write!(f, "up to date ({})", o.name()),
+            Status::WouldRun(r) => write!(f, "would run: {r}"),
+            Status::Skipped => write!(f, "not selected"),
+            Status::Blocked(p) => write!(f, "blocked: `{p}` did not reach its `until`"),
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Planned {
+    pub name: String,
+    pub fingerprint: String,
+    pub spec_hash: String,
+    pub status: Status,
+}
+
+fn sha(v: &impl serde::Serialize) -> String {
+    hex(&Sha256::digest(serde_json::to_vec(v).expect("serialisable")))
+}
+
+fn hand_hash(cur: &Curriculum) -> String {
+    let a = std::fs::read(&cur.hand.path).unwrap_or_default();
+    let b = std::fs::read(&cur.hand.model_path).unwrap_or_default();
+    hex(&Sha256::digest([a, b].concat()))
+}
+
+pub fn curriculum_dir(cur: &Curriculum, root: &Path) -> PathBuf {
+    root.join(&cur.name)
+}
+
+pub fn stage_dir(cur: &Curriculum, root: &Path, stage: &str) -> PathBuf {
+    curriculum_dir(cur, root).join(stage)
+}
+
+/// All dependencies of a stage (weights parent + ordering).
+pub fn deps(s: &Stage) -> Vec<String> {
+    s.parent.iter().chain(&s.after).cloned().collect()
+}
+
+fn topo(cur: &Curriculum) -> Vec<String> {
+    let g = super::dag::Graph::from_deps(&cur.stages.iter().map(|s| (s.name.clone(), deps(s))).collect::<Vec<_>>());
+    g.topo_order()
+}
+
+fn descendants(cur: &Curriculum, name: &str) -> BTreeSet<String> {
+    let g = super::dag::Graph::from_deps(&cur.stages.iter().map(|s| (s.name.clone(), deps(s))).collect::<Vec<_>>());
+    g.descendants(name).into_iter().collect()
+}
+
+/// Fingerprints and statuses of every stage, in dependency order. Reads files only.
+pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<Vec<Planned>> {
+    for s in opts.force.iter().chain(&opts.only).chain(&opts.from) {
+        if cur.stage(s).is_none() {
+            return Err(crate::commands::bad_input(format!(
+                "{}: no stage `{s}` (stages: {})",
+                cur.path.display(),
+                cur.stages.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", ")
+            )));
+        }
+    }
+    let hh = hand_hash(cur);
+    let order = topo(cur);
+    let mut fps: BTreeMap<String, String> = BTreeMap::new();
+    let mut out: Vec<Planned> = Vec::new();
+    let selected: Option<BTreeSet<String>> = match (&opts.only, &opts.from) {
+        (Some(o), _) => Some([o.clone()].into()),
+        (None, Some(f)) => {
+            let mut s = descendants(cur, f);
+            s.insert(f.clone());
+            Some(s)
+        }
+        _ => None,
+    };
+    let mut forced: BTreeSet<String> = opts.force.iter().cloned().collect();
+    if let Some(f) = &opts.from {
+        forced.insert(f.clone());
+    }
+    for name in &order {
+        let s = cur.stage(name).expect("stage");
+        let spec_hash = sha(&serde_json::json!({"stage": s, "hand": cur.hand.name()}));
+        let dep_fps: Vec<&String> = deps(s).iter().map(|d| &fps[d]).collect();
+        let fingerprint = sha(&serde_json::json!({
+            "format_version": FORMAT_VERSION,
+            "spec": spec_hash,
+            "seed": s.seed,
+            "deps": dep_fps,
+            "hand_files": hh,
+        }));
+        fps.insert(name.clone(), fingerprint.clone());
+        let dir = stage_dir(cur, &opts.root, name);
+        let entry = lock.stages.get(name);
+        let status_of = |n: &str| out.iter().find(|p| p.name == n).map(|p| p.status.clone());
+        let mut reason: Option<Reason> = None;
+        let mut blocked: Option<String> = None;
+        for d in deps(s) {
+            match status_of(&d) {
+                Some(Status::WouldRun(_)) => reason = Some(Reason::ParentRerun(d.clone())),
+                Some(Status::Blocked(p)) => blocked = Some(p),
+                Some(Status::UpToDate(Outcome::UntilNotMet)) if !opts.keep_going => blocked = Some(d.clone()),
+                _ => {}
+            }
+        }
+        if forced.contains(name) {
+            reason = Some(Reason::Forced);
+        }
+        if reason.is_none() {
+            reason = match entry {
+                None => Some(Reason::New),
+                Some(e) if e.spec_hash != spec_hash => Some(Reason::Changed),
+                Some(e) if e.fingerprint != fingerprint => Some(Reason::ParentChanged),
+                Some(e) if e.outcome == Outcome::Incomplete => Some(Reason::Incomplete),
+                Some(e) => {
+                    let fin = dir.join("final.safetensors");
+                    if !fin.exists() {
+                        Some(Reason::CheckpointMissing)
+                    } else if file_hash(&fin).ok() != e.checkpoint_hash {
+                        Some(Reason::CheckpointModified)
+                    } else if s.parent.as_ref().is_some_and(|p| {
+                        file_hash(&stage_dir(cur, &opts.root, p).join("final.safetensors")).ok() != e.parent_checkpoint_hash
+                    }) {
+                        Some(Reason::ParentCheckpointChanged)
+                    } else {
+                        None
+                    }
+                }
+            };
+        }
+        let in_selection = selected.as_ref().is_none_or(|sel| sel.contains(name));
+        let status = match (reason, blocked) {
+            (_, Some(p)) if in_selection => Status::Blocked(p),
+            (Some(r), None) if in_selection => Status::WouldRun(r),
+            (Some(r), _) => {
+                // Not selected but out of date: fine unless a selected stage needs it.
+                let needed = selected.as_ref().is_some_and(|sel| sel.iter().any(|x| cur.stage(x).is_some_and(|st| deps(st).contains(name))));
+                if needed {
+                    return Err(crate::commands::bad_input(format!(
+                        "stage `{name}` is not up to date ({r}) but a selected stage needs it; run it first or drop --only/--from"
+                    )));
+                }
+                Status::Skipped
+            }
+            (None, _) => Status::UpToDate(entry.map(|e| e.outcome).unwrap_or(Outcome::Done)),
+        };
+        out.push(Planned {
+            name: name.clone(),
+            fingerprint,
+            spec_hash,
+            status,
+        });
+    }
+    Ok(out)
+}
+
+/// What a finished run reports.
+#[derive(Debug, Default)]
+pub struct RunReport {
+    pub trained: Vec<String>,
+    pub up_to_date: Vec<String>,
+    pub until_not_met: Vec<String>,
+    pub blocked: Vec<String>,
+    pub interrupted: Option<String>,
+}
+
+struct Shared<'a> {
+    cur: &'a Curriculum,
+    opts: &'a RunOptions,
+    lock: Mutex<Lock>,
+    lock_path: PathBuf,
+    multi: MultiProgress,
+    tty: bool,
+}
+
+impl Shared<'_> {
+    fn log(&self, msg: &str) {
+        if self.tty {
+            self.multi.println(msg).ok();
+        } else {
+            println!("{msg}");
+        }
+    }
+    fn record(&self, name: &str, e: Entry) -> anyhow::Result<()> {
+        let mut l = self.lock.lock().expect("lock mutex");
+        l.curriculum = self.cur.name.clone();
+        l.format_version = FORMAT_VERSION;
+        l.stages.insert(name.to_string(), e);
+        l.save(&self.lock_path)
+    }
+}
+
+enum StageResult {
+    Finished(Outcome),
+    Interrupted,
+}
+
+/// Run the curriculum. Returns the report; errors are fatal problems (bad input,
+/// simulation failure) with nothing half-written under a final name.
+pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
+    let cdir = curriculum_dir(cur, &opts.root);
+    let lock_path = cdir.join("curriculum.lock");
+    let lock = Lock::load(&lock_path)?;
+    let planned = plan(cur, &lock, opts)?;
+    let tty = std::io::stdout().is_terminal();
+    let mut report = RunReport::default();
+    for p in &planned {
+        match &p.status {
+            Status::UpToDate(o) => {
+                report.up_to_date.push(p.name.clone());
+                if *o == Outcome::UntilNotMet {
+                    report.until_not_met.push(p.name.clone());
+                }
+            }
+            Status::Blocked(_) => report.blocked.push(p.name.clone()),
+            _ => {}
+        }
+    }
+    let to_run: Vec<&Planned> = planned.iter().filter(|p| matches!(p.status, Status::WouldRun(_))).collect();
+    for p in &planned {
+        println!("  {:<24} {}", p.name, p.status);
+    }
+    if opts.dry_run {
+        return Ok(report);
+    }
+    if to_run.is_empty() {
+        println!("every stage is up to date; nothing to train");
+        return Ok(report);
+    }
+    std::fs::create_dir_all(&cdir)?;
+    install_interrupt_handler();
+    let shared = Shared {
+        cur,
+        opts,
+        lock: Mutex::new(lock),
+        lock_path,
+        multi: MultiProgress::with_draw_target(if tty { indicatif::ProgressDrawTarget::stderr() } else { indicatif::ProgressDrawTarget::hidden() }),
+        tty,
+    };
+    let overall = shared.multi.add(ProgressBar::new(to_run.len() as u64));
+    overall.set_style(ProgressStyle::with_template("{prefix:.bold} [{bar:30}] {pos}/{len} stages {msg}").expect("template").progress_chars("=> "));
+    overall.set_prefix(cur.name.clone());
+    let jobs = opts.jobs.max(1);
+    let mut pending: Vec<&Planned> = to_run.clone();
+    let mut finished: BTreeMap<String, Outcome> = BTreeMap::new();
+    let mut blocked: BTreeSet<String> = BTreeSet::new();
+    let mut error: Option<anyhow::Error> = None;
+    let running_names: Mutex<BTreeSet<String>> = Mutex::new(BTreeSet::new());
+    std::thread::scope(|scope| {
+        let (tx, rx) = std::sync::mpsc::channel::<(String, anyhow::Result<StageResult>)>();
+        let mut running = 0usize;
+        loop {
+            // Start every ready stage, up to `jobs`.
+            if error.is_none() && report.interrupted.is_none() && !STOP.load(Ordering::SeqCst) {
+                let mut i = 0;
+                while i < pending.len() && running < jobs {
+                    let p = pending[i];
+                    let s = cur.stage(&p.name).expect("stage");
+                    let deps_ready = deps(s).iter().all(|d| {
+                        finished.contains_key(d) || !pending.iter().any(|q| &q.name == d) && !running_names.lock().expect("m").contains(d)
+                    });
+                    let dep_failed = deps(s).iter().any(|d| blocked.contains(d) || (finished.get(d) == Some(&Outcome::UntilNotMet) && !opts.keep_going));
+                    if dep_failed {
+                        blocked.insert(p.name.clone());
+                        report.blocked.push(p.name.clone());
+                        shared.log(&format!("{}: blocked (a parent did not reach its `until`)", p.name));
+                        pending.remove(i);
+                        continue;
+                    }
+                    if deps_ready {
+                        pending.remove(i);
+                        running += 1;
+                        running_names.lock().expect("m").insert(p.name.clone());
+                        let tx = tx.clone();
+                        let sh = &shared;
+                        scope.spawn(move || {
+                            let r = run_stage(sh, s, p);
+                            let _ = tx.send((p.name.clone(), r));
+                        });
+                    } else {
+                        i += 1;
+                    }
+                }
+            }
+            if running == 0 {
+                break;
+            }
+            let (name, r) = rx.recv().expect("a running stage reports");
+            running -= 1;
+            running_names.lock().expect("m").remove(&name);
+            overall.inc(1);
+            match r {
+                Ok(StageResult::Finished(o)) => {
+                    if o == Outcome::UntilNotMet {
+                        report.until_not_met.push(name.clone());
+                    }
+                    report.trained.push(name.clone());
+                    finished.insert(name, o);
+                }
+                Ok(StageResult::Interrupted) => report.interrupted = Some(name),
+                Err(e) => {
+                    if error.is_none() {
+                        error = Some(e.context(format!("stage `{name}`")));
+                    }
+                }
+            }
+        }
+    });
+    overall.finish_and_clear();
+    if let Some(e) = error {
+        return Err(e);
+    }
+    Ok(report)
+}
+
+fn bar(sh: &Shared, name: &str, len: u64) -> ProgressBar {
+    let b = sh.multi.add(ProgressBar::new(len));
+    b.set_style(
+        ProgressStyle::with_template("  {prefix:<20} [{bar:25}] {pos}/{len} ep {msg}")
+            .expect("template")
+            .progress_chars("=> "),
+    );
+    b.set_prefix(name.to_string());
+    b
+}
+
+fn run_stage(sh: &Shared, s: &Stage, p: &Planned) -> anyhow::Result<StageResult> {
+    let dir = stage_dir(sh.cur, &sh.opts.root, &s.name);
+    std::fs::create_dir_all(&dir)?;
+    std::fs::write(dir.join("stage.yaml"), serde_yaml::to_string(s)?)?;
+    match &s.kind {
+        StageKind::Graft(g) => run_graft(sh, s, p, g, &dir),
+        StageKind::Train { .. } => run_train(sh, s, p, &dir),
+    }
+}
+
+fn parent_final(sh: &Shared, s: &Stage) -> Option<PathBuf> {
+    s.parent.as_ref().map(|p| stage_dir(sh.cur, &sh.opts.root, p).join("final.safetensors"))
+}
+
+fn run_graft(sh: &Shared, s: &Stage, p: &Planned, g: &super::spec::GraftSpec, dir: &Path) -> anyhow::Result<StageResult> {
+    let t0 = Instant::now();
+    let src = parent_final(sh, s).expect("graft has a parent");
+    let parent = Checkpoint::load_expect(&src, &Expect { hand: Some(sh.cur.hand.name()), ..Default::default() })?;
+    let parent_hash = file_hash(&src)?;
+    let plan = crate::surgery::Plan {
+        add: g.add.clone(),
+        remove: g.remove.clone(),
+        init: g.init,
+        widen: g.widen.iter().map(|(a, b)| (*a, *b)).collect(),
+        seed: s.seed,
+        by: format!("stage {}", s.name),
+        parent_hash: Some(parent_hash.clone()),
+    };
+    let mut ck = crate::surgery::apply(&parent, &sh.cur.hand, &plan)?;
+    ck.meta.stage = Some(s.name.clone());
+    ck.meta.curriculum = Some(sh.cur.name.clone());
+    ck.meta.stage_fingerprint = Some(p.fingerprint.clone());
+    ck.meta.created_at = crate::checkpoint::now_rfc3339();
+    let fin = dir.join("final.safetensors");
+    ck.save(&fin, true)?;
+    let added: Vec<String> = ck.meta.lineage[parent.meta.lineage.len()..].iter().map(|e| format!("{} {}", e.op, e.finger.clone().unwrap_or_else(|| format!("layer {}", e.layer.unwrap_or(0))))).collect();
+    sh.log(&format!("{}: graft {} ({} -> {} inputs, {} -> {} outputs)", s.name, added.join(", "), parent.meta.layout.n_inputs(), ck.meta.layout.n_inputs(), parent.meta.layout.n_outputs(), ck.meta.layout.n_outputs()));
+    sh.record(
+        &s.name,
+        Entry {
+            fingerprint: p.fingerprint.clone(),
+            spec_hash: p.spec_hash.clone(),
+            outcome: Outcome::Done,
+            checkpoint_hash: Some(file_hash(&fin)?),
+            parent_checkpoint_hash: Some(parent_hash),
+            episodes: ck.meta.episodes,
+            steps: ck.meta.steps,
+            success_rate: ck.meta.success_rate,
+            reached_at: None,
+            seconds: t0.elapsed().as_secs_f64(),
+            updated_at: crate::checkpoint::now_rfc3339(),
+        },
+    )?;
+    Ok(StageResult::Finished(Outcome::Done))
+}
+
+/// Build the stage's envs (each seeded from the stage seed, its index and the first
+/// episode, so a resumed run draws fresh episodes).
+pub fn build_envs(hand: &crate::hand::Hand, fingers: &[String], task: &crate::env::Task, n: usize, seed: u64, first_episode: u64) -> anyhow::Result<Vec<GraspEnv>> {
+    let model = Arc::new(hand.load_model()?);
+    (0..n)
+        .map(|i| {
+            let env_seed = seed ^ (0x9e37_79b9_7f4a_7c15u64.wrapping_mul(i as u64 + 1)) ^ first_episode.rotate_left(32);
+            GraspEnv::new(hand, model.clone(), fingers, task, env_seed).map_err(anyhow::Error::from)
+        })
+        .collect()
+}
+
+fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<StageResult> {
+    let StageKind::Train { task, agent: cfg, train, .. } = &s.kind else { unreachable!() };
+    let t0 = Instant::now();
+    let hand = &sh.cur.hand;
+    let layout = hand.layout(&s.fingers, &crate::hand::ObsOptions { touch_only: task.touch_only }, task.ops)?;
+    let latest = dir.join("latest.safetensors");
+    let fin = dir.join("final.safetensors");
+    let metrics_path = dir.join("metrics.csv");
+    let entry = sh.lock.lock().expect("m").stages.get(&s.name).cloned();
+    let want = Expect { layout: Some(&layout), hidden: Some(&s.hidden), hand: Some(hand.name()) };
+    // Resume an interrupted run of the same stage, or start from the parent / scratch.
+    let resume = matches!(&p.status, Status::WouldRun(super::runner::Reason::Incomplete))
+        && entry.as_ref().is_some_and(|e| e.fingerprint == p.fingerprint)
+        && latest.exists();
+    let (mut agent, mut meta, first_episode, parent_hash) = if resume {
+        let ck = Checkpoint::load_expect(&latest, &want)?;
+        let first = nets::next_episode(&ck);
+        let agent = nets::agent_from(&ck, cfg.clone(), layout.clone(), s.seed, true)?;
+        sh.log(&format!("{}: resuming from latest.safetensors at episode {first}", s.name));
+        let ph = entry.and_then(|e| e.parent_checkpoint_hash);
+        (agent, ck.meta, first, ph)
+    } else if let Some(src) = parent_final(sh, s) {
+        let parent = Checkpoint::load_expect(&src, &Expect { hand: Some(hand.name()), ..Default::default() })?;
+        let ph = file_hash(&src)?;
+        let grafted = crate::surgery::graft_to_fingers(&parent, hand, &s.fingers, crate::surgery::Init::Copy, &format!("loader {}", s.name), Some(ph.clone()))?;
+        if grafted.is_some() {
+            sh.log(&format!("{}: the loader grafted the parent's [{}] to [{}] (init copy)", s.name, parent.meta.fingers.join(", "), s.fingers.join(", ")));
+        }
+        let ck = grafted.unwrap_or(parent);
+        let diffs = want.diff(&ck.meta);
+        if !diffs.is_empty() {
+            anyhow::bail!("{}: parent checkpoint does not fit this stage:\n  {}", src.display(), diffs.join("\n  "));
+        }
+        let agent = nets::agent_from(&ck, cfg.clone(), layout.clone(), s.seed, false)?;
+        let mut meta = ck.meta.clone();
+        meta.parent_hash = Some(ph.clone());
+        meta.episodes = 0;
+        meta.steps = 0;
+        meta.updates = 0;
+        (agent, meta, 0, Some(ph))
+    } else {
+        let agent = crate::agent::Agent::new(cfg.clone(), layout.clone(), s.seed)?;
+        let meta = Metadata::new(layout.clone(), s.hidden.clone(), hand.name(), s.fingers.clone());
+        (agent, meta, 0, None)
+    };
+    meta.stage = Some(s.name.clone());
+    meta.curriculum = Some(sh.cur.name.clone());
+    meta.stage_fingerprint = Some(p.fingerprint.clone());
+    meta.task = serde_json::to_value(task).ok();
+    meta.fingers = s.fingers.clone();
+    meta.layout = layout.clone();
+    // Metrics continue from the resume point (rows after it were never checkpointed).
+    let rows = crate::metrics::truncate_csv(&metrics_path, first_episode)?;
+    let window = train.until.as_ref().map(|u| u.window).unwrap_or(100);
+    let mut rate = MovingRate::new(window);
+    let mut reached_at = None;
+    for r in &rows {
+        rate.push(r.success);
+        if reached_at.is_none() && rate.full() && train.until.as_ref().is_some_and(|u| rate.rate() >= u.success_rate) {
+            reached_at = Some(r.episode + 1);
+        }
+    }
+    let mut csv = CsvWriter::append(&metrics_path)?;
+    let mut envs = build_envs(hand, &s.fingers, task, train.envs, s.seed, first_episode)?;
+    let pb = bar(sh, &s.name, train.episodes);
+    pb.set_position(first_episode);
+    let record = |outcome: Outcome, episodes: u64, steps: u64, success: Option<f64>, ck_hash: Option<String>, reached: Option<u64>| {
+        sh.record(
+            &s.name,
+            Entry {
+                fingerprint: p.fingerprint.clone(),
+                spec_hash: p.spec_hash.clone(),
+                outcome,
+                checkpoint_hash: ck_hash,
+                parent_checkpoint_hash: parent_hash.clone(),
+                episodes,
+                steps,
+                success_rate: success,
+                reached_at: reached,
+                seconds: t0.elapsed().as_secs_f64() + entry_seconds(sh, &s.name, resume),
+                updated_at: crate::checkpoint::now_rfc3339(),
+            },
+        )
+    };
+    // A killed process leaves the lock saying `incomplete`, so the next run resumes.
+    record(Outcome::Incomplete, first_episode, agent.counters().steps, None, None, reached_at)?;
+    let mut next = first_episode;
+    let mut until_met = train.until.as_ref().is_some_and(|u| rate.full() && rate.rate() >= u.success_rate);
+    let mut interrupted = false;
+    let steps_at_start = agent.counters().steps;
+    let mut last_log = Instant::now();
+    let log_every = (train.episodes / 20).max(1);
+    while next < train.episodes && !until_met && !interrupted {
+        let chunk_end = (next + train.checkpoint_every - next % train.checkpoint_every).min(train.episodes);
+        let opts = crate::agent::train::TrainOptions { first_episode: next, end_episode: chunk_end, threads: train.threads };
+        let mut write_err: Option<std::io::Error> = None;
+        let summary = crate::agent::train::train_with_stop(&mut agent, &mut envs, &opts, train.episodes, Some(&STOP), |m| {
+            rate.push(m.success);
+            let row = Row::from_metrics(m, rate.rate());
+            if let Err(e) = csv.write(&row) {
+                write_err = Some(e);
+                return crate::agent::train::Control::Stop;
+            }
+            if reached_at.is_none() && rate.full() && train.until.as_ref().is_some_and(|u| rate.rate() >= u.success_rate) {
+                reached_at = Some(m.episode + 1);
+            }
+            pb.inc(1);
+            let sps = (m.steps - steps_at_start) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+            pb.set_message(format!("success {:>5.1}%  eps {:.3}  {:.0} steps/s", 100.0 * rate.rate(), m.epsilon, sps));
+            if !sh.tty && (m.episode % log_every == 0 || last_log.elapsed().as_secs() >= 30) {
+                last_log = Instant::now();
+                println!("{}: episode {}/{}  success {:.1}%  eps {:.3}  {:.0} steps/s", s.name, m.episode + 1, train.episodes, 100.0 * rate.rate(), m.epsilon, sps);
+            }
+            let budget_spent = train.steps.is_some_and(|b| m.steps >= b);
+            let met = train.until.as_ref().is_some_and(|u| rate.full() && rate.rate() >= u.success_rate);
+            if met || budget_spent {
+                crate::agent::train::Control::Stop
+            } else {
+                crate::agent::train::Control::Continue
+            }
+        })?;
+        if let Some(e) = write_err {
+            return Err(anyhow::anyhow!("{}: {e}", metrics_path.display()));
+        }
+        interrupted = STOP.load(Ordering::SeqCst);
+        until_met = train.until.as_ref().is_some_and(|u| rate.full() && rate.rate() >= u.success_rate);
+        let budget_spent = train.steps.is_some_and(|b| summary.steps >= b);
+        // Episodes are finished in order per chunk; an early stop drops unfinished ones.
+        next = if summary.stopped { first_unfinished(&metrics_path, next)? } else { chunk_end };
+        meta.episodes = next;
+        meta.success_rate = Some(rate.rate());
+        let ck = nets::to_checkpoint(&agent, meta.clone(), next);
+        ck.save(&latest, true)?;
+        crate::metrics::truncate_csv(&metrics_path, next)?;
+        csv = CsvWriter::append(&metrics_path)?;
+        if budget_spent {
+            break;
+        }
+    }
+    pb.finish_and_clear();
+    let rows = crate::metrics::read_csv(&metrics_path)?;
+    let title = format!("{} / {}  ({} episodes)", sh.cur.name, s.name, rows.len());
+    if let Err(e) = crate::metrics::plot_curve(&rows, &title, &dir.join("curve.svg")) {
+        sh.log(&format!("{}: could not draw curve.svg: {e}", s.name));
+    }
+    if interrupted {
+        record(Outcome::Incomplete, next, agent.counters().steps, Some(rate.rate()), None, reached_at)?;
+        sh.log(&format!("{}: interrupted at episode {next}; latest.safetensors is saved. Run the same command again to resume.", s.name));
+        return Ok(StageResult::Interrupted);
+    }
+    let outcome = if train.until.is_some() && !until_met { Outcome::UntilNotMet } else { Outcome::Done };
+    meta.episodes = next;
+    meta.success_rate = Some(rate.rate());
+    nets::to_checkpoint(&agent, meta, next).save(&fin, true)?;
+    record(outcome, next, agent.counters().steps, Some(rate.rate()), Some(file_hash(&fin)?), reached_at)?;
+    let secs = t0.elapsed().as_secs_f64();
+    sh.log(&format!(
+        "{}: {} after {next} episodes, success rate {:.1}% over the last {}{}, {:.0} s, {:.0} steps/s",
+        s.name,
+        match outcome {
+            Outcome::Done => "done",
+            _ => "UNTIL NOT MET",
+        },
+        100.0 * rate.rate(),
+        window,
+        reached_at.map(|e| format!(", first reached the target at episode {e}")).unwrap_or_default(),
+        secs,
+        (agent.counters().steps - steps_at_start) as f64 / secs.max(1e-9)
+    ));
+    Ok(StageResult::Finished(outcome))
+}
+
+fn entry_seconds(sh: &Shared, name: &str, resume: bool) -> f64 {
+    if !resume {
+        return 0.0;
+    }
+    sh.lock.lock().expect("m").stages.get(name).map(|e| e.seconds).unwrap_or(0.0)
+}
+
+/// After an early stop, the first episode index (from `from`) with no metrics row:
+/// episodes run on several envs can finish out of order, so resume from the first gap.
+fn first_unfinished(path: &Path, from: u64) -> anyhow::Result<u64> {
+    let rows = crate::metrics::read_csv(path)?;
+    let done: BTreeSet<u64> = rows.iter().map(|r| r.episode).collect();
+    let mut e = from;
+    while done.contains(&e) {
+        e += 1;
+    }
+    Ok(e)
+}
+
+/// Re-export for `dag`.
+pub use super::spec::StageKind as Kind;
+
+/// Describe the loader's graft for a stage, if any (for `dag` and `--dry-run`).
+pub fn loader_graft_note(s: &Stage) -> Option<String> {
+    match &s.kind {
+        StageKind::Train { loader_graft: Some(g), .. } => {
+            let mut parts = Vec::new();
+            if !g.add.is_empty() {
+                parts.push(format!("+{}", g.add.join(" +")));
+            }
+            if !g.remove.is_empty() {
+                parts.push(format!("-{}", g.remove.join(" -")));
+            }
+            Some(format!("loader grafts {} (init copy)", parts.join(" ")))
+        }
+        _ => None,
+    }
+}
+
+/// Rows for `inspect DIR` and `dag`: the lock's view of each stage.
+pub fn lock_rows(cur: &Curriculum, root: &Path) -> anyhow::Result<(Lock, Vec<Planned>)> {
+    let lock = Lock::load(&curriculum_dir(cur, root).join("curriculum.lock"))?;
+    let planned = plan(cur, &lock, &RunOptions { root: root.to_path_buf(), ..Default::default() })?;
+    Ok((lock, planned))
+}
+
+#[allow(dead_code)]
+fn _env_is_used<E: Env>(_: &E) {}

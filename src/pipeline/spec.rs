@@ -1,0 +1,535 @@
+//! The curriculum file: serde types, the merge rule, and validation before anything runs.
+//!
+//! Merge rule: a train stage's `agent:` and `task:` are the file's `defaults` with the
+//! stage's own values laid over them **key by key, recursively through maps**; a list or
+//! a scalar in the stage replaces the default's whole value (`hidden: [64]` replaces
+//! `[1024, 1024]`; `epsilon: {start: 0.2}` keeps the default `end`, `decay`, ...).
+//! Stages do not inherit `agent`/`task` from their parent stage, only weights.
+//!
+//! Errors name the file, line and column (serde_yaml's location, or the stage's line for
+//! semantic checks), the stage and the key.
+use crate::agent::config::AgentConfig;
+use crate::env::Task;
+use crate::hand::Hand;
+use crate::surgery::Init;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// `until`: stop once the success rate over the last `window` episodes reaches this.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Until {
+    pub success_rate: f64,
+    #[serde(default = "default_window")]
+    pub window: usize,
+}
+
+fn default_window() -> usize {
+    100
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Train {
+    /// Episode budget.
+    pub episodes: u64,
+    /// Optional budget in agent steps (all envs); the stage ends at whichever comes first.
+    #[serde(default)]
+    pub steps: Option<u64>,
+    #[serde(default)]
+    pub until: Option<Until>,
+    /// Write `latest.safetensors` every this many episodes.
+    #[serde(default = "default_checkpoint_every")]
+    pub checkpoint_every: u64,
+    /// Envs stepped together (one batched forward pass to act for all).
+    #[serde(default = "default_envs")]
+    pub envs: usize,
+    /// Threads stepping the envs.
+    #[serde(default = "default_threads")]
+    pub threads: usize,
+}
+
+fn default_checkpoint_every() -> u64 {
+    100
+}
+fn default_envs() -> usize {
+    2
+}
+fn default_threads() -> usize {
+    2
+}
+
+/// `widen:` as `{0: 2048}` (hidden layer index -> new size).
+pub type Widen = BTreeMap<usize, usize>;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GraftSpec {
+    pub from: String,
+    #[serde(default)]
+    pub add: Vec<String>,
+    #[serde(default)]
+    pub remove: Vec<String>,
+    #[serde(default)]
+    pub init: Init,
+    #[serde(default)]
+    pub widen: Widen,
+}
+
+/// A stage as written (agent/task still partial). Typed so that unknown keys and wrong
+/// types are caught with their location.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageSpec {
+    #[serde(default)]
+    pub from: Option<String>,
+    #[serde(default)]
+    pub after: Vec<String>,
+    #[serde(default)]
+    pub fingers: Option<Vec<String>>,
+    #[serde(default)]
+    pub task: Option<Task>,
+    #[serde(default)]
+    pub agent: Option<AgentConfig>,
+    #[serde(default)]
+    pub train: Option<Train>,
+    #[serde(default)]
+    pub graft: Option<GraftSpec>,
+    #[serde(default)]
+    pub seed: Option<u64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Defaults {
+    #[serde(default)]
+    pub agent: Option<AgentConfig>,
+    #[serde(default)]
+    pub task: Option<Task>,
+    #[serde(default)]
+    pub fingers: Option<Vec<String>>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileSpec {
+    pub name: String,
+    pub hand: String,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default)]
+    pub defaults: Defaults,
+    pub stages: crate::hand::indexmap_lite::OrderedMap<StageSpec>,
+}
+
+/// The same file with agent/task sections kept as raw YAML for the key-by-key merge.
+#[derive(Debug, Deserialize)]
+struct RawFile {
+    #[serde(default)]
+    defaults: RawSections,
+    stages: BTreeMap<String, RawSections>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+struct RawSections {
+    #[serde(default)]
+    agent: Option<serde_yaml::Value>,
+    #[serde(default)]
+    task: Option<serde_yaml::Value>,
+}
+
+/// A validated stage, ready to plan and run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Stage {
+    pub name: String,
+    /// Weights come from this stage's final checkpoint.
+    pub parent: Option<String>,
+    /// Ordering-only dependencies.
+    pub after: Vec<String>,
+    /// Fingers the stage's network ends with.
+    pub fingers: Vec<String>,
+    /// Hidden sizes of the network the stage ends with (graft: after widening).
+    pub hidden: Vec<usize>,
+    /// Ops per actuator and touch-only: the other two things that shape the Layout.
+    pub ops: usize,
+    pub touch_only: bool,
+    pub seed: u64,
+    pub kind: StageKind,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StageKind {
+    Train {
+        task: Task,
+        agent: AgentConfig,
+        train: Train,
+        /// Set when the parent's fingers differ: the loader grafts (init copy).
+        loader_graft: Option<LoaderGraft>,
+    },
+    Graft(GraftSpec),
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LoaderGraft {
+    pub add: Vec<String>,
+    pub remove: Vec<String>,
+}
+
+/// A validated curriculum.
+#[derive(Debug, Clone)]
+pub struct Curriculum {
+    pub name: String,
+    pub path: PathBuf,
+    pub hand: Hand,
+    pub seed: u64,
+    /// In file order.
+    pub stages: Vec<Stage>,
+}
+
+impl Curriculum {
+    pub fn stage(&self, name: &str) -> Option<&Stage> {
+        self.stages.iter().find(|s| s.name == name)
+    }
+}
+
+/// A validation error: where, which stage, which key, what is wrong.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}{}: {}{}{message}", line.as_ref().map(|l| format!(":{l}")).unwrap_or_default(), stage.as_ref().map(|s| format!("stage `{s}`: ")).unwrap_or_default(), key.as_ref().map(|k| format!("key `{k}`: ")).unwrap_or_default())]
+pub struct SpecError {
+    pub file: String,
+    /// "line" or "line:column".
+    pub line: Option<String>,
+    pub stage: Option<String>,
+    pub key: Option<String>,
+    pub message: String,
+}
+
+struct Ctx<'a> {
+    file: String,
+    text: &'a str,
+}
+
+impl Ctx<'_> {
+    fn err(&self, stage: Option<&str>, key: Option<&str>, message: impl Into<String>) -> SpecError {
+        let line = stage.and_then(|s| self.find_line(s, key)).map(|l| l.to_string());
+        SpecError {
+            file: self.file.clone(),
+            line,
+            stage: stage.map(String::from),
+            key: key.map(String::from),
+            message: message.into(),
+        }
+    }
+
+    /// Line of `stage:` under `stages:`, or of the first segment of `key` after it.
+    fn find_line(&self, stage: &str, key: Option<&str>) -> Option<usize> {
+        let lines: Vec<&str> = self.text.lines().collect();
+        let start = lines.iter().position(|l| l.trim_start().starts_with("stages:"))?;
+        let pat = format!("{stage}:");
+        let s = (start + 1..lines.len()).find(|&i| lines[i].trim_start().starts_with(&pat) && lines[i].starts_with(' '))?;
+        let indent = lines[s].len() - lines[s].trim_start().len();
+        let mut best = s;
+        if let Some(key) = key {
+            let mut from = s;
+            for seg in key.split('.') {
+                let seg = seg.split('[').next().unwrap_or(seg);
+                let pat = format!("{seg}:");
+                let found = (from..lines.len())
+                    .take_while(|&i| i == s || lines[i].trim().is_empty() || lines[i].len() - lines[i].trim_start().len() > indent)
+                    .find(|&i| {
+                        let t = lines[i].trim_start().trim_start_matches("- ");
+                        t.starts_with(&pat) || t.contains(&format!(" {pat}")) || t.contains(&format!("{{{pat}")) || t.contains(&format!(", {pat}"))
+                    });
+                match found {
+                    Some(i) => {
+                        best = i;
+                        from = i;
+                    }
+                    None => break,
+                }
+            }
+        }
+        Some(best + 1)
+    }
+}
+
+fn yaml_error(file: &str, e: &serde_yaml::Error) -> SpecError {
+    let line = e.location().map(|l| format!("{}:{}", l.line(), l.column()));
+    // serde_yaml prefixes the path, e.g. "stages.x.agent: unknown field `lr2`, ...".
+    let msg = e.to_string();
+    let msg = match msg.rsplit_once(" at line ") {
+        Some((m, _)) => m.to_string(),
+        None => msg,
+    };
+    let (key, message) = match msg.split_once(": ") {
+        Some((k, m)) if !k.contains(' ') => (Some(k.to_string()), m.to_string()),
+        _ => (None, msg),
+    };
+    let (stage, key) = match key.as_deref().and_then(|k| k.strip_prefix("stages.")) {
+        Some(rest) => match rest.split_once('.') {
+            Some((s, k)) => (Some(s.to_string()), Some(k.to_string())),
+            None => (Some(rest.to_string()), None),
+        },
+        None => (None, key),
+    };
+    SpecError {
+        file: file.to_string(),
+        line,
+        stage,
+        key,
+        message,
+    }
+}
+
+/// Deep-merge `over` onto `base`: maps merge key by key, anything else replaces.
+pub fn merge(base: &mut serde_yaml::Value, over: &serde_yaml::Value) {
+    match (base, over) {
+        (serde_yaml::Value::Mapping(b), serde_yaml::Value::Mapping(o)) => {
+            for (k, v) in o {
+                match b.get_mut(k) {
+                    Some(bv) => merge(bv, v),
+                    None => {
+                        b.insert(k.clone(), v.clone());
+                    }
+                }
+            }
+        }
+        (b, o) => *b = o.clone(),
+    }
+}
+
+fn merged<T: serde::de::DeserializeOwned>(base: &Option<serde_yaml::Value>, over: &Option<serde_yaml::Value>) -> Result<T, serde_yaml::Error> {
+    let mut v = base.clone().unwrap_or(serde_yaml::Value::Mapping(Default::default()));
+    if let Some(o) = over {
+        merge(&mut v, o);
+    }
+    if v.is_null() {
+        v = serde_yaml::Value::Mapping(Default::default());
+    }
+    serde_yaml::from_value(v)
+}
+
+/// Read, parse and validate a curriculum file. Nothing is written.
+pub fn load(path: &Path) -> Result<Curriculum, SpecError> {
+    load_with_seed(path, None)
+}
+
+/// As `load`, with the curriculum seed overridden (`run --seed`).
+pub fn load_with_seed(path: &Path, seed: Option<u64>) -> Result<Curriculum, SpecError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| SpecError {
+        file: file.clone(),
+        line: None,
+        stage: None,
+        key: None,
+        message: format!("cannot read: {e}"),
+    })?;
+    parse_with_seed(&text, &file, seed)
+}
+
+/// Parse and validate curriculum text; `file` is used in messages.
+pub fn parse(text: &str, file: &str) -> Result<Curriculum, SpecError> {
+    parse_with_seed(text, file, None)
+}
+
+fn parse_with_seed(text: &str, file: &str, seed_override: Option<u64>) -> Result<Curriculum, SpecError> {
+    let ctx = Ctx { file: file.to_string(), text };
+    let mut spec: FileSpec = serde_yaml::from_str(text).map_err(|e| yaml_error(file, &e))?;
+    if let Some(s) = seed_override {
+        spec.seed = s;
+    }
+    let raw: RawFile = serde_yaml::from_str(text).map_err(|e| yaml_error(file, &e))?;
+    if spec.stages.is_empty() {
+        return Err(ctx.err(None, Some("stages"), "no stages"));
+    }
+    if spec.name.trim().is_empty() || spec.name.contains(['/', '\\']) || spec.name.starts_with('.') {
+        return Err(SpecError {
+            file: file.to_string(),
+            line: None,
+            stage: None,
+            key: Some("name".into()),
+            message: format!("`{}` cannot be a folder name", spec.name),
+        });
+    }
+    let hand = Hand::by_name(&spec.hand).map_err(|e| SpecError {
+        file: file.to_string(),
+        line: None,
+        stage: None,
+        key: Some("hand".into()),
+        message: e.to_string(),
+    })?;
+    let names: Vec<&String> = spec.stages.keys().collect();
+    for (name, s) in spec.stages.iter() {
+        if name.contains(['/', '\\']) || name.starts_with('.') {
+            return Err(ctx.err(Some(name), None, "stage names must be plain folder names"));
+        }
+        let e = |key: &str, m: String| ctx.err(Some(name), Some(key), m);
+        for dep in s.from.iter().chain(&s.after).chain(s.graft.as_ref().map(|g| &g.from)) {
+            if !names.contains(&dep) {
+                let key = if s.from.as_ref() == Some(dep) { "from" } else if s.after.contains(dep) { "after" } else { "graft.from" };
+                return Err(e(key, format!("unknown stage `{dep}` (stages: {})", names.iter().map(|n| n.as_str()).collect::<Vec<_>>().join(", "))));
+            }
+            if dep == name {
+                return Err(e("from", "a stage cannot depend on itself".into()));
+            }
+        }
+        match (&s.graft, &s.train) {
+            (Some(_), _) if s.train.is_some() || s.task.is_some() || s.agent.is_some() || s.fingers.is_some() || s.from.is_some() => {
+                return Err(e("graft", "a graft stage has only `graft:` (and `after:`, `seed:`); train keys belong to the stage after it".into()));
+            }
+            (None, None) => return Err(e("train", "missing: a stage is either a train stage (`train:`) or a graft stage (`graft:`)".into())),
+            _ => {}
+        }
+        if let Some(t) = &s.train {
+            if t.episodes == 0 {
+                return Err(e("train.episodes", "must be at least 1".into()));
+            }
+            if t.checkpoint_every == 0 {
+                return Err(e("train.checkpoint_every", "must be at least 1".into()));
+            }
+            if t.envs == 0 || t.threads == 0 {
+                return Err(e("train.envs", "envs and threads must be at least 1".into()));
+            }
+            if let Some(u) = &t.until {
+                if u.window == 0 {
+                    return Err(e("train.until.window", "must be at least 1".into()));
+                }
+                if !(u.success_rate > 0.0 && u.success_rate <= 1.0) {
+                    return Err(e("train.until.success_rate", format!("must be in (0, 1] (got {})", u.success_rate)));
+                }
+            }
+            if s.steps_zero() {
+                return Err(e("train.steps", "must be at least 1".into()));
+            }
+        }
+    }
+    // Cycles (over from/after/graft.from), naming every stage in the cycle.
+    let graph = super::dag::Graph::new(&spec);
+    if let Some(cycle) = graph.find_cycle() {
+        return Err(SpecError {
+            file: file.to_string(),
+            line: ctx.find_line(&cycle[0], None).map(|l| l.to_string()),
+            stage: Some(cycle[0].clone()),
+            key: Some("from".into()),
+            message: format!("cycle: {}", cycle.iter().chain(std::iter::once(&cycle[0])).cloned().collect::<Vec<_>>().join(" -> ")),
+        });
+    }
+    // Resolve in dependency order: fingers, merged agent/task, loader grafts.
+    let mut resolved: BTreeMap<String, Stage> = BTreeMap::new();
+    for name in graph.topo_order() {
+        let s = spec.stages.get(&name).expect("known stage");
+        let e = |key: &str, m: String| ctx.err(Some(&name), Some(key), m);
+        let seed = s.seed.unwrap_or_else(|| stage_seed(spec.seed, &name));
+        let stage = if let Some(g) = &s.graft {
+            let parent = &resolved[&g.from];
+            let fingers = crate::surgery::plan_fingers(&hand, &parent.fingers, &g.add, &g.remove).map_err(|err| e("graft.add", err.to_string()))?;
+            let mut hidden = parent.hidden.clone();
+            for (&layer, &size) in &g.widen {
+                match hidden.get(layer) {
+                    None => return Err(e("graft.widen", format!("hidden layer {layer} does not exist (parent has {})", hidden.len()))),
+                    Some(&h) if size <= h => return Err(e("graft.widen", format!("layer {layer} has {h} units; {size} is not wider"))),
+                    _ => hidden[layer] = size,
+                }
+            }
+            Stage {
+                name: name.clone(),
+                parent: Some(g.from.clone()),
+                after: s.after.clone(),
+                fingers,
+                hidden,
+                ops: parent.ops,
+                touch_only: parent.touch_only,
+                seed,
+                kind: StageKind::Graft(g.clone()),
+            }
+        } else {
+            let rawsec = raw.stages.get(&name);
+            let agent: AgentConfig = merged(&raw.defaults.agent, &rawsec.and_then(|r| r.agent.clone())).map_err(|err| e("agent", err.to_string()))?;
+            let task: Task = merged(&raw.defaults.task, &rawsec.and_then(|r| r.task.clone())).map_err(|err| e("task", err.to_string()))?;
+            task.validate("task.").map_err(|m| {
+                let (k, msg) = m.split_once(": ").unwrap_or(("task", &m));
+                e(k, msg.to_string())
+            })?;
+            let parent = s.from.clone();
+            let given = s.fingers.clone().or_else(|| spec.defaults.fingers.clone());
+            let parent_fingers = parent.as_ref().map(|p| resolved[p].fingers.clone());
+            let fingers = match (&given, &parent_fingers) {
+                (Some(f), _) => hand.resolve_fingers(f).map_err(|err| e("fingers", err.to_string()))?,
+                (None, Some(pf)) => pf.clone(),
+                (None, None) => return Err(e("fingers", "missing: a stage without `from:` must list its fingers".into())),
+            };
+            let layout = hand
+                .layout(&fingers, &crate::hand::ObsOptions { touch_only: task.touch_only }, task.ops)
+                .map_err(|err| e("fingers", err.to_string()))?;
+            agent.validate_at("agent", &layout).map_err(|err| e(&err.path, err.msg.clone()))?;
+            let mut loader_graft = None;
+            if let Some(pf) = &parent_fingers {
+                let add: Vec<String> = fingers.iter().filter(|f| !pf.contains(f)).cloned().collect();
+                let remove: Vec<String> = pf.iter().filter(|f| !fingers.contains(f)).cloned().collect();
+                if !add.is_empty() || !remove.is_empty() {
+                    crate::surgery::plan_fingers(&hand, pf, &add, &remove).map_err(|err| {
+                        e("fingers", format!("the loader cannot graft the parent's [{}] to [{}]: {err}", pf.join(", "), fingers.join(", ")))
+                    })?;
+                    loader_graft = Some(LoaderGraft { add, remove });
+                }
+                let p = &resolved[parent.as_ref().expect("parent")];
+                let ph = p.hidden.clone();
+                let explicit = rawsec
+                    .and_then(|r| r.agent.as_ref())
+                    .and_then(|a| a.get("hidden"))
+                    .is_some();
+                if ph != agent.hidden && explicit {
+                    return Err(e("agent.hidden", format!("{:?} differs from the parent's network {:?}; widen it with a graft stage", agent.hidden, ph)));
+                }
+                if p.ops != task.ops || p.touch_only != task.touch_only {
+                    return Err(e("task", "ops and touch_only must match the parent's network (they change its layout)".into()));
+                }
+            }
+            let mut agent = agent;
+            if let Some(p) = &parent {
+                agent.hidden = resolved[p].hidden.clone();
+            }
+            Stage {
+                name: name.clone(),
+                parent,
+                after: s.after.clone(),
+                fingers,
+                hidden: agent.hidden.clone(),
+                ops: task.ops,
+                touch_only: task.touch_only,
+                seed,
+                kind: StageKind::Train {
+                    task,
+                    agent,
+                    train: s.train.clone().expect("checked"),
+                    loader_graft,
+                },
+            }
+        };
+        resolved.insert(name, stage);
+    }
+    let stages = spec.stages.keys().map(|n| resolved.remove(n).expect("resolved")).collect();
+    Ok(Curriculum {
+        name: spec.name,
+        path: PathBuf::from(file),
+        hand,
+        seed: spec.seed,
+        stages,
+    })
+}
+
+impl StageSpec {
+    fn steps_zero(&self) -> bool {
+        self.train.as_ref().and_then(|t| t.steps) == Some(0)
+    }
+}
+
+/// A stage's seed when the file gives none: derived from the curriculum seed and the
+/// stage name, so sibling stages explore differently and renaming is a change.
+pub fn stage_seed(seed: u64, name: &str) -> u64 {
+    use sha2::Digest;
+    let h = sha2::Sha256::digest(format!("{seed}/{name}").as_bytes());
+    u64::from_le_bytes([h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7]])
+}
