@@ -29,10 +29,18 @@ fn tensor_names_and_shapes_are_fixed() {
     // a wrong shape names the tensor
     let mut bad = t.clone();
     bad[8].1 = vec![4, 6];
-    let err = Agent::from_tensors(cfg.clone(), layout.clone(), &bad, 0, 0).unwrap_err().to_string();
+    let err = Agent::from_tensors(cfg.clone(), layout.clone(), &bad, 0, 0)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("target.1.weight"), "{err}");
-    let missing: Vec<_> = t.iter().filter(|x| x.0 != "adam.v.2.bias").cloned().collect();
-    let err = Agent::from_tensors(cfg, layout, &missing, 0, 0).unwrap_err().to_string();
+    let missing: Vec<_> = t
+        .iter()
+        .filter(|x| x.0 != "adam.v.2.bias")
+        .cloned()
+        .collect();
+    let err = Agent::from_tensors(cfg, layout, &missing, 0, 0)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("adam.v.2.bias"), "{err}");
     assert_eq!(
         Mlp::import_named("q", &t[..1], None).unwrap_err(),
@@ -66,5 +74,8 @@ fn surgery_can_rebuild_from_raw_params() {
     let x = [0.1f32, 0.2, 0.3];
     let xg = [0.1f32, 9.0, 0.2, 0.3];
     let (a, b) = (agent.online().forward(&x, 1), grown.forward(&xg, 1));
-    assert!(a.iter().zip(&b).all(|(a, b)| (a - b).abs() < 1e-6), "{a:?} vs {b:?}");
+    assert!(
+        a.iter().zip(&b).all(|(a, b)| (a - b).abs() < 1e-6),
+        "{a:?} vs {b:?}"
+    );
 }

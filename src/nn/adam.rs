@@ -1,8 +1,10 @@
 //! Adam (Kingma & Ba 2015), bias-corrected, state exportable for exact resume.
 //!
-//!     m ← β1·m + (1-β1)·g
-//!     v ← β2·v + (1-β2)·g²
-//!     θ ← θ - lr · m̂ / (sqrt(v̂) + ε),   m̂ = m/(1-β1^t), v̂ = v/(1-β2^t)
+//! ```text
+//!  m ← β1·m + (1-β1)·g
+//!  v ← β2·v + (1-β2)·g²
+//!  θ ← θ - lr · m̂ / (sqrt(v̂) + ε),   m̂ = m/(1-β1^t), v̂ = v/(1-β2^t)
+//! ```
 //!
 //! (ε is added outside the square root, as in the paper, Keras and PyTorch.)
 use super::{transpose, Mlp, MlpGrads, NamedTensor, NnError};

@@ -289,8 +289,10 @@ impl Mlp {
     /// the ReLU mask) so it uses only the `batch` rows and skips dL/dx; it is checked
     /// against finite differences and against dfdx's autodiff in the tests.
     ///
-    ///     Z_l = H_{l-1}·Wt_l + b_l,  H_l = relu(Z_l) (last layer: H_L = Z_L = Q)
-    ///     dWt_l = H_{l-1}ᵀ·dZ_l,  db_l = Σ_rows dZ_l,  dZ_{l-1} = (dZ_l·Wt_lᵀ) ⊙ [H_{l-1} > 0]
+    /// ```text
+    ///  Z_l = H_{l-1}·Wt_l + b_l,  H_l = relu(Z_l) (last layer: H_L = Z_L = Q)
+    ///  dWt_l = H_{l-1}ᵀ·dZ_l,  db_l = Σ_rows dZ_l,  dZ_{l-1} = (dZ_l·Wt_lᵀ) ⊙ [H_{l-1} > 0]
+    /// ```
     pub fn loss_grads_with<F>(
         &self,
         x: &[f32],

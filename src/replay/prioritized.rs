@@ -1,7 +1,9 @@
 //! Proportional prioritised replay (Schaul et al. 2016).
 //!
-//!     p_i = |δ_i| + ε_p,   stored q_i = p_i^α,   P(i) = q_i / Σ_k q_k
-//!     w_i = (N·P(i))^-β / max_j w_j
+//! ```text
+//!  p_i = |δ_i| + ε_p,   stored q_i = p_i^α,   P(i) = q_i / Σ_k q_k
+//!  w_i = (N·P(i))^-β / max_j w_j
+//! ```
 //!
 //! New transitions get the largest p seen so far (1 at the start), so each is replayed at
 //! least once soon. The IS weights are normalised by the maximum **over the sampled
