@@ -348,10 +348,20 @@ impl Agent {
         // Q_on(s') comes out of the same forward pass as Q_on(s); Q_tg(s') is computed
         // concurrently on a second thread (see docs/performance.md).
         let (online, target, b_ref) = (&self.online, &self.target, &b);
+        let parallel = bsz * online.n_params() >= crate::nn::PARALLEL_MACS;
+        let mut tg_job = Some(move || target.forward(&b_ref.next_obs, bsz));
         let (loss, _, mut grads) = std::thread::scope(|sc| {
-            let tg = sc.spawn(move || target.forward(&b_ref.next_obs, bsz));
+            let tg = if parallel {
+                tg_job.take().map(|j| sc.spawn(j))
+            } else {
+                None
+            };
             online.loss_grads_with(&b.obs, bsz, &b.next_obs, |q, q_next_on| {
-                let q_next_tg = tg.join().expect("target forward thread");
+                let q_next_tg = match (tg, tg_job) {
+                    (Some(h), _) => h.join().expect("target forward thread"),
+                    (None, Some(j)) => j(),
+                    (None, None) => unreachable!("target forward job taken but not spawned"),
+                };
                 let y = ddqn_targets(
                     layout,
                     mode,

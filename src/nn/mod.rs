@@ -72,6 +72,28 @@ fn to_host<S: Shape>(t: &Tensor<S, f32, Cpu>) -> Vec<f32> {
     v
 }
 
+/// Matmuls of at least this many multiply-adds are worth a second thread.
+pub(crate) const PARALLEL_MACS: usize = 1 << 21;
+
+/// Run `a` and `b` concurrently (on a scoped thread) when `parallel`, else in sequence.
+/// Used to run two independent matmuls at once: each also uses rayon's pool, and two at
+/// once keep both cores busier than one small-m matmul.
+pub fn join<A: Send, B>(
+    parallel: bool,
+    a: impl FnOnce() -> A + Send,
+    b: impl FnOnce() -> B,
+) -> (A, B) {
+    if !parallel {
+        let x = a();
+        return (x, b());
+    }
+    std::thread::scope(|s| {
+        let h = s.spawn(a);
+        let y = b();
+        (h.join().expect("matmul thread panicked"), y)
+    })
+}
+
 /// `z += b` per row, then ReLU when `relu`.
 fn bias_act(z: &mut [f32], b: &[f32], relu: bool) {
     for row in z.chunks_mut(b.len()) {
@@ -335,14 +357,13 @@ impl Mlp {
             let ht = self.dev.tensor_from_vec(hv, (batch, l.wt.shape().0));
             // dWt and dH are independent: run them concurrently (each matmul also uses
             // rayon's pool; two at once keep both cores busier than one 64-row matmul).
-            let (dwt, dh) = std::thread::scope(|sc| {
-                let dh = (i > 0).then(|| {
-                    let (dzt, wt) = (dzt.clone(), l.wt.clone());
-                    sc.spawn(move || to_host(&dzt.matmul(wt.permute::<_, Axes2<1, 0>>())))
-                });
-                let dwt = to_host(&ht.clone().permute::<_, Axes2<1, 0>>().matmul(dzt.clone()));
-                (dwt, dh.map(|h| h.join().expect("matmul thread")))
-            });
+            let li = l.wt.shape().0;
+            let dwt_job = || to_host(&ht.clone().permute::<_, Axes2<1, 0>>().matmul(dzt.clone()));
+            let dzt2 = dzt.clone();
+            let dh_job = move || {
+                (i > 0).then(|| to_host(&dzt2.matmul(l.wt.clone().permute::<_, Axes2<1, 0>>())))
+            };
+            let (dh, dwt) = join(batch * li * o >= PARALLEL_MACS, dh_job, dwt_job);
             layers[i] = (dwt, db);
             if let Some(mut d) = dh {
                 let hv = to_host(&ht);
@@ -671,6 +692,24 @@ mod tests {
         });
         assert_eq!(q_extra, net.forward(&extra, 2));
         for (a, b) in grads.layers.iter().zip(&with.layers) {
+            for (u, v) in a.0.iter().chain(&a.1).zip(b.0.iter().chain(&b.1)) {
+                assert!((u - v).abs() < 1e-5 * (1.0 + v.abs()), "{u} vs {v}");
+            }
+        }
+    }
+
+    #[test]
+    fn threaded_backward_matches_autodiff() {
+        // big enough that dWt and dH run on two threads (batch·in·out >= PARALLEL_MACS)
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let net = Mlp::new(&[8, 512, 512, 4], &mut rng).unwrap();
+        let batch = 8;
+        assert!(batch * 512 * 512 >= PARALLEL_MACS);
+        let x: Vec<f32> = (0..batch * 8).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        let g = |q: &[f32]| (0.0, q.iter().map(|q| q.sin()).collect::<Vec<_>>());
+        let (_, _, hand) = net.loss_grads(&x, batch, g);
+        let (_, _, auto) = net.loss_grads_autodiff(&x, batch, g);
+        for (a, b) in hand.layers.iter().zip(&auto.layers) {
             for (u, v) in a.0.iter().chain(&a.1).zip(b.0.iter().chain(&b.1)) {
                 assert!((u - v).abs() < 1e-5 * (1.0 + v.abs()), "{u} vs {v}");
             }
