@@ -345,49 +345,37 @@ impl Agent {
         let layout = &self.layout;
         let n_out = layout.n_outputs();
         let mut abs_td = vec![0f32; bsz];
-        // Q_on(s') comes out of the same forward pass as Q_on(s); Q_tg(s') is computed
-        // concurrently on a second thread (see docs/performance.md).
-        let (online, target, b_ref) = (&self.online, &self.target, &b);
-        let parallel = bsz * online.n_params() >= crate::nn::PARALLEL_MACS;
-        let mut tg_job = Some(move || target.forward(&b_ref.next_obs, bsz));
-        let (loss, _, mut grads) = std::thread::scope(|sc| {
-            let tg = if parallel {
-                tg_job.take().map(|j| sc.spawn(j))
-            } else {
-                None
-            };
-            online.loss_grads_with(&b.obs, bsz, &b.next_obs, |q, q_next_on| {
-                let q_next_tg = match (tg, tg_job) {
-                    (Some(h), _) => h.join().expect("target forward thread"),
-                    (None, Some(j)) => j(),
-                    (None, None) => unreachable!("target forward job taken but not spawned"),
-                };
-                let y = ddqn_targets(
-                    layout,
-                    mode,
-                    gamma,
-                    &b.reward,
-                    &b.terminated,
-                    q_next_on,
-                    &q_next_tg,
-                );
-                let slots = y.len() / bsz;
-                let mut g = vec![0f32; q.len()];
-                let mut total = 0.0;
-                let scale = 1.0 / (bsz * slots) as f32;
-                for i in 0..bsz {
-                    for s in 0..slots {
-                        let a = b.actions[i * slots + s];
-                        let delta = q[i * n_out + a] - y[i * slots + s];
-                        let (l, dl) = loss_fn.value_grad(delta);
-                        total += b.weights[i] * l * scale;
-                        g[i * n_out + a] += b.weights[i] * dl * scale;
-                        abs_td[i] += delta.abs() / slots as f32;
+        // Q_on(s') comes out of the same forward pass as Q_on(s) (one 2B-row matmul per
+        // layer is faster than two B-row ones).
+        let q_next_tg = self.target.forward(&b.next_obs, bsz);
+        let (loss, _, mut grads) =
+            self.online
+                .loss_grads_with(&b.obs, bsz, &b.next_obs, |q, q_next_on| {
+                    let y = ddqn_targets(
+                        layout,
+                        mode,
+                        gamma,
+                        &b.reward,
+                        &b.terminated,
+                        q_next_on,
+                        &q_next_tg,
+                    );
+                    let slots = y.len() / bsz;
+                    let mut g = vec![0f32; q.len()];
+                    let mut total = 0.0;
+                    let scale = 1.0 / (bsz * slots) as f32;
+                    for i in 0..bsz {
+                        for s in 0..slots {
+                            let a = b.actions[i * slots + s];
+                            let delta = q[i * n_out + a] - y[i * slots + s];
+                            let (l, dl) = loss_fn.value_grad(delta);
+                            total += b.weights[i] * l * scale;
+                            g[i * n_out + a] += b.weights[i] * dl * scale;
+                            abs_td[i] += delta.abs() / slots as f32;
+                        }
                     }
-                }
-                (total, g)
-            })
-        });
+                    (total, g)
+                });
         if let Some(c) = self.cfg.grad_clip {
             grads.clip_norm(c);
         }
