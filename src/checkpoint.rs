@@ -116,7 +116,11 @@ impl Metadata {
 
     /// Layer shapes ([out, in]) implied by the layout and hidden sizes.
     pub fn layer_shapes(&self) -> Vec<[usize; 2]> {
-        layer_shapes(self.layout.n_inputs(), &self.hidden, self.layout.n_outputs())
+        layer_shapes(
+            self.layout.n_inputs(),
+            &self.hidden,
+            self.layout.n_outputs(),
+        )
     }
 }
 
@@ -141,7 +145,10 @@ impl Tensor {
     }
     pub fn zeros(shape: Vec<usize>) -> Tensor {
         let n = shape.iter().product();
-        Tensor { shape, data: vec![0.0; n] }
+        Tensor {
+            shape,
+            data: vec![0.0; n],
+        }
     }
 }
 
@@ -165,7 +172,11 @@ pub enum CheckpointError {
     #[error("{path}: format version {found} is not supported (this build reads {FORMAT_VERSION})")]
     Version { path: String, found: u32 },
     #[error("{path}: tensor `{name}` has dtype {dtype}; only F32 is supported")]
-    Dtype { path: String, name: String, dtype: String },
+    Dtype {
+        path: String,
+        name: String,
+        dtype: String,
+    },
     #[error("{path}: tensor `{name}` is missing")]
     Missing { path: String, name: String },
     #[error("{path}: tensor `{name}` has shape {found:?}, expected {expected:?} (from the layout and hidden sizes)")]
@@ -248,7 +259,13 @@ impl Checkpoint {
         let bytes: Vec<(String, Vec<usize>, Vec<u8>)> = self
             .tensors
             .iter()
-            .map(|(k, t)| (k.clone(), t.shape.clone(), t.data.iter().flat_map(|v| v.to_le_bytes()).collect()))
+            .map(|(k, t)| {
+                (
+                    k.clone(),
+                    t.shape.clone(),
+                    t.data.iter().flat_map(|v| v.to_le_bytes()).collect(),
+                )
+            })
             .collect();
         let views: Vec<(String, TensorView)> = bytes
             .iter()
@@ -271,30 +288,41 @@ impl Checkpoint {
 
     /// Parse and validate bytes; `path` is only used in messages.
     pub fn from_bytes(bytes: &[u8], path: &str) -> Result<Checkpoint, CheckpointError> {
-        let (_, header) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| CheckpointError::Corrupt {
-            path: path.into(),
-            message: format!("{e:?}"),
+        let (_, header) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| {
+            CheckpointError::Corrupt {
+                path: path.into(),
+                message: format!("{e:?}"),
+            }
         })?;
-        let st = safetensors::SafeTensors::deserialize(bytes).map_err(|e| CheckpointError::Corrupt {
-            path: path.into(),
-            message: format!("{e:?}"),
-        })?;
+        let st =
+            safetensors::SafeTensors::deserialize(bytes).map_err(|e| CheckpointError::Corrupt {
+                path: path.into(),
+                message: format!("{e:?}"),
+            })?;
         let md = header.metadata().as_ref();
         let Some(json) = md.and_then(|m| m.get("curriculum")) else {
             return Err(CheckpointError::Foreign { path: path.into() });
         };
-        let probe: serde_json::Value = serde_json::from_str(json).map_err(|e| CheckpointError::BadMetadata {
-            path: path.into(),
-            message: e.to_string(),
-        })?;
-        let found = probe.get("format_version").and_then(|v| v.as_u64()).unwrap_or(0) as u32;
+        let probe: serde_json::Value =
+            serde_json::from_str(json).map_err(|e| CheckpointError::BadMetadata {
+                path: path.into(),
+                message: e.to_string(),
+            })?;
+        let found = probe
+            .get("format_version")
+            .and_then(|v| v.as_u64())
+            .unwrap_or(0) as u32;
         if found != FORMAT_VERSION {
-            return Err(CheckpointError::Version { path: path.into(), found });
+            return Err(CheckpointError::Version {
+                path: path.into(),
+                found,
+            });
         }
-        let meta: Metadata = serde_json::from_value(probe).map_err(|e| CheckpointError::BadMetadata {
-            path: path.into(),
-            message: e.to_string(),
-        })?;
+        let meta: Metadata =
+            serde_json::from_value(probe).map_err(|e| CheckpointError::BadMetadata {
+                path: path.into(),
+                message: e.to_string(),
+            })?;
         let mut tensors = BTreeMap::new();
         for (name, view) in st.tensors() {
             if view.dtype() != Dtype::F32 {
@@ -366,29 +394,65 @@ impl Expect<'_> {
         }
         if let Some(hidden) = self.hidden {
             if m.hidden != hidden {
-                d.push(format!("hidden: checkpoint has {:?}, needed {:?}", m.hidden, hidden));
+                d.push(format!(
+                    "hidden: checkpoint has {:?}, needed {:?}",
+                    m.hidden, hidden
+                ));
             }
         }
         if let Some(l) = self.layout {
             if l.ops != m.layout.ops {
-                d.push(format!("ops per actuator: checkpoint has {}, needed {}", m.layout.ops, l.ops));
+                d.push(format!(
+                    "ops per actuator: checkpoint has {}, needed {}",
+                    m.layout.ops, l.ops
+                ));
             }
-            let missing_in: Vec<&String> = l.inputs.iter().filter(|n| !m.layout.inputs.contains(n)).collect();
-            let extra_in: Vec<&String> = m.layout.inputs.iter().filter(|n| !l.inputs.contains(n)).collect();
-            let missing_out: Vec<&String> = l.outputs.iter().filter(|n| !m.layout.outputs.contains(n)).collect();
-            let extra_out: Vec<&String> = m.layout.outputs.iter().filter(|n| !l.outputs.contains(n)).collect();
+            let missing_in: Vec<&String> = l
+                .inputs
+                .iter()
+                .filter(|n| !m.layout.inputs.contains(n))
+                .collect();
+            let extra_in: Vec<&String> = m
+                .layout
+                .inputs
+                .iter()
+                .filter(|n| !l.inputs.contains(n))
+                .collect();
+            let missing_out: Vec<&String> = l
+                .outputs
+                .iter()
+                .filter(|n| !m.layout.outputs.contains(n))
+                .collect();
+            let extra_out: Vec<&String> = m
+                .layout
+                .outputs
+                .iter()
+                .filter(|n| !l.outputs.contains(n))
+                .collect();
             let list = |v: &[&String]| v.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ");
             if !missing_in.is_empty() {
-                d.push(format!("inputs needed but not in the checkpoint: {}", list(&missing_in)));
+                d.push(format!(
+                    "inputs needed but not in the checkpoint: {}",
+                    list(&missing_in)
+                ));
             }
             if !extra_in.is_empty() {
-                d.push(format!("inputs in the checkpoint but not needed: {}", list(&extra_in)));
+                d.push(format!(
+                    "inputs in the checkpoint but not needed: {}",
+                    list(&extra_in)
+                ));
             }
             if !missing_out.is_empty() {
-                d.push(format!("outputs needed but not in the checkpoint: {}", list(&missing_out)));
+                d.push(format!(
+                    "outputs needed but not in the checkpoint: {}",
+                    list(&missing_out)
+                ));
             }
             if !extra_out.is_empty() {
-                d.push(format!("outputs in the checkpoint but not needed: {}", list(&extra_out)));
+                d.push(format!(
+                    "outputs in the checkpoint but not needed: {}",
+                    list(&extra_out)
+                ));
             }
             if d.is_empty() && (l.inputs != m.layout.inputs || l.outputs != m.layout.outputs) {
                 d.push("layout: same names in a different order".to_string());
@@ -413,7 +477,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: bool) -> Result<(), Ch
         _ => PathBuf::from("."),
     };
     std::fs::create_dir_all(&dir).map_err(io)?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
@@ -463,7 +530,12 @@ pub fn now_rfc3339() -> String {
     let d = doy - (153 * mp + 2) / 5 + 1;
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
     let y = if m <= 2 { y + 1 } else { y };
-    format!("{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z", rem / 3600, (rem % 3600) / 60, rem % 60)
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        (rem % 3600) / 60,
+        rem % 60
+    )
 }
 
 impl Checkpoint {
@@ -496,11 +568,18 @@ impl Checkpoint {
             let (o, inp) = (w.shape[0], w.shape[1]);
             let mut y = vec![0.0f32; o];
             for (r, yr) in y.iter_mut().enumerate() {
-                let mut s = b.data[r] as f64;
-                for c in 0..inp {
-                    s += w.data[r * inp + c] as f64 * h[c] as f64;
-                }
-                *yr = if i + 1 < n_layers { s.max(0.0) as f32 } else { s as f32 };
+                let row = &w.data[r * inp..(r + 1) * inp];
+                let s = b.data[r] as f64
+                    + row
+                        .iter()
+                        .zip(&h)
+                        .map(|(a, x)| *a as f64 * *x as f64)
+                        .sum::<f64>();
+                *yr = if i + 1 < n_layers {
+                    s.max(0.0) as f32
+                } else {
+                    s as f32
+                };
             }
             h = y;
         }
@@ -509,6 +588,10 @@ impl Checkpoint {
 
     /// Number of parameters of one network.
     pub fn param_count(&self) -> usize {
-        self.meta.layer_shapes().iter().map(|[o, i]| o * i + o).sum()
+        self.meta
+            .layer_shapes()
+            .iter()
+            .map(|[o, i]| o * i + o)
+            .sum()
     }
 }

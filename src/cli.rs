@@ -3,7 +3,11 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Debug, Parser)]
-#[command(name = "curriculum", version, about = "Teach simulated robot hands to grasp from touch: DQN, curricula as a YAML DAG, network surgery")]
+#[command(
+    name = "curriculum",
+    version,
+    about = "Teach simulated robot hands to grasp from touch: DQN, curricula as a YAML DAG, network surgery"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -19,9 +23,7 @@ pub enum Command {
     /// Run every stage of a curriculum that is not up to date.
     Run(RunArgs),
     /// Validate a curriculum file (nothing runs, nothing is written).
-    Validate {
-        file: PathBuf,
-    },
+    Validate { file: PathBuf },
     /// The stage graph with each stage's status.
     Dag {
         file: PathBuf,
@@ -52,6 +54,9 @@ pub enum Command {
         /// Threads for batched env stepping.
         #[arg(long, default_value_t = 2)]
         threads: usize,
+        /// Fewer repetitions (rough figures, fast).
+        #[arg(long)]
+        quick: bool,
     },
 }
 

@@ -9,7 +9,10 @@ use std::sync::Arc;
 
 /// Turn a user-input error into exit code 2 with its message.
 pub fn bad_input(e: impl std::fmt::Display) -> anyhow::Error {
-    anyhow::Error::new(Exit { code: 2, message: e.to_string() })
+    anyhow::Error::new(Exit {
+        code: 2,
+        message: e.to_string(),
+    })
 }
 
 /// An error that carries its exit code (2 = bad input, 130 = interrupted).
@@ -22,22 +25,46 @@ pub struct Exit {
 
 pub fn run(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
-        Command::Env { command: EnvCommand::Check { target } } => env_check(&target),
+        Command::Env {
+            command: EnvCommand::Check { target },
+        } => env_check(&target),
         Command::Run(a) => run_curriculum(&a),
         Command::Validate { file } => {
             let cur = load_curriculum(&file, None)?;
-            println!("{}: ok ({} stages: {})", file.display(), cur.stages.len(), cur.stages.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "));
+            println!(
+                "{}: ok ({} stages: {})",
+                file.display(),
+                cur.stages.len(),
+                cur.stages
+                    .iter()
+                    .map(|s| s.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
             Ok(0)
         }
-        Command::Dag { file, dot, mermaid, checkpoints } => {
+        Command::Dag {
+            file,
+            dot,
+            mermaid,
+            checkpoints,
+        } => {
             let cur = load_curriculum(&file, None)?;
-            print!("{}", crate::pipeline::show::dag(&cur, &checkpoints, dot, mermaid)?);
+            print!(
+                "{}",
+                crate::pipeline::show::dag(&cur, &checkpoints, dot, mermaid)?
+            );
             Ok(0)
         }
         Command::Eval(a) => eval(&a),
         Command::Graft(a) => graft(&a),
         Command::Inspect(a) => inspect(&a),
-        Command::Bench { what, seconds, threads } => bench(&what, seconds, threads),
+        Command::Bench {
+            what,
+            seconds,
+            threads,
+            quick,
+        } => bench(&what, seconds, threads, quick),
     }
 }
 
@@ -57,30 +84,63 @@ fn resolve_hand(target: &Path) -> anyhow::Result<Option<Hand>> {
 fn env_check(target: &Path) -> anyhow::Result<i32> {
     let Some(hand) = resolve_hand(target)? else {
         let m = Model::from_xml_path(target)?;
-        println!("{}: MuJoCo {}", target.display(), crate::mujoco::version_string());
+        println!(
+            "{}: MuJoCo {}",
+            target.display(),
+            crate::mujoco::version_string()
+        );
         print_model(&m);
         let mut d = Data::new(Arc::new(m))?;
         let r = d.step_n(1000)?;
-        println!("1000 steps: {} warning(s){}", r.new_warnings, if r.unstable() { " - UNSTABLE" } else { "" });
+        println!(
+            "1000 steps: {} warning(s){}",
+            r.new_warnings,
+            if r.unstable() { " - UNSTABLE" } else { "" }
+        );
         return Ok(if r.unstable() { 1 } else { 0 });
     };
     let model = Arc::new(hand.load_model()?);
-    println!("hand `{}` ({}), model {}: MuJoCo {}", hand.name(), hand.path.display(), hand.model_path.display(), crate::mujoco::version_string());
+    println!(
+        "hand `{}` ({}), model {}: MuJoCo {}",
+        hand.name(),
+        hand.path.display(),
+        hand.model_path.display(),
+        crate::mujoco::version_string()
+    );
     print_model(&model);
-    println!("\n{:<10} {:<44} {:<28} touch", "finger", "joints", "actuators");
+    println!(
+        "\n{:<10} {:<44} {:<28} touch",
+        "finger", "joints", "actuators"
+    );
     for (name, f) in hand.spec.fingers.iter() {
-        println!("{:<10} {:<44} {:<28} {}", name, f.joints.join(" "), f.actuators.join(" "), f.touch.join(" "));
+        println!(
+            "{:<10} {:<44} {:<28} {}",
+            name,
+            f.joints.join(" "),
+            f.actuators.join(" "),
+            f.touch.join(" ")
+        );
     }
     let c = &hand.spec.check;
     let layout = hand.layout(&c.fingers, &Default::default(), c.task.ops)?;
-    println!("\nscripted lift with fingers [{}]: layout {} inputs / {} outputs", c.fingers.join(", "), layout.n_inputs(), layout.n_outputs());
-    let (env, o, t) = crate::env::scripted::hand_check_with(&hand, model, 0).context("scripted check")?;
+    println!(
+        "\nscripted lift with fingers [{}]: layout {} inputs / {} outputs",
+        c.fingers.join(", "),
+        layout.n_inputs(),
+        layout.n_outputs()
+    );
+    let (env, o, t) =
+        crate::env::scripted::hand_check_with(&hand, model, 0).context("scripted check")?;
     let z = env.object_pos()[2];
     println!(
         "  {} after {t} steps: object at z = {z:.3} m (goal {:.3}){}",
         if o.success { "LIFTED" } else { "FAILED" },
         c.task.goal_height,
-        if o.unstable { ", simulation unstable" } else { "" }
+        if o.unstable {
+            ", simulation unstable"
+        } else {
+            ""
+        }
     );
     Ok(if o.success { 0 } else { 1 })
 }
@@ -98,11 +158,28 @@ fn print_model(m: &Model) {
     );
 }
 
-fn bench(what: &str, seconds: f64, threads: usize) -> anyhow::Result<i32> {
-    println!("curriculum bench {what}: {} cores available, MuJoCo {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1), crate::mujoco::version_string());
+fn bench(what: &str, seconds: f64, threads: usize, quick: bool) -> anyhow::Result<i32> {
+    println!(
+        "curriculum bench {what}: {} cores available, MuJoCo {}",
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1),
+        crate::mujoco::version_string()
+    );
     if what == "env" || what == "all" {
         for f in crate::bench::bench_env(seconds, threads)? {
             println!("{f}");
+        }
+    }
+    if what == "agent" || what == "all" {
+        let mut opts = crate::agent::bench::BenchOptions::default();
+        if quick {
+            opts.updates = 20;
+            opts.act_iters = 200;
+            opts.tree_rounds = 2000;
+        }
+        for line in crate::agent::bench::bench_agent(opts) {
+            println!("{line}");
         }
     }
     if !["env", "agent", "all"].contains(&what) {
@@ -116,16 +193,25 @@ fn graft(a: &GraftArgs) -> anyhow::Result<i32> {
     let init: Init = a.init.parse().map_err(bad_input)?;
     let mut widen = Vec::new();
     for w in &a.widen {
-        let parsed = w
-            .split_once('=')
-            .and_then(|(l, s)| Some((l.trim().parse::<usize>().ok()?, s.trim().parse::<usize>().ok()?)));
+        let parsed = w.split_once('=').and_then(|(l, s)| {
+            Some((
+                l.trim().parse::<usize>().ok()?,
+                s.trim().parse::<usize>().ok()?,
+            ))
+        });
         match parsed {
             Some(p) => widen.push(p),
-            None => return Err(bad_input(format!("--widen `{w}`: expected LAYER=SIZE, e.g. 0=2048"))),
+            None => {
+                return Err(bad_input(format!(
+                    "--widen `{w}`: expected LAYER=SIZE, e.g. 0=2048"
+                )))
+            }
         }
     }
     if a.add.is_empty() && a.remove.is_empty() && widen.is_empty() {
-        return Err(bad_input("graft: nothing to do (give --add, --remove or --widen)"));
+        return Err(bad_input(
+            "graft: nothing to do (give --add, --remove or --widen)",
+        ));
     }
     let ck = Checkpoint::load(&a.from).map_err(bad_input)?;
     let hand = Hand::by_name(&ck.meta.hand).map_err(bad_input)?;
@@ -139,11 +225,16 @@ fn graft(a: &GraftArgs) -> anyhow::Result<i32> {
         by: "graft".into(),
         parent_hash: Some(parent_hash),
     };
-    let out_ck = apply(&ck, &hand, &plan).map_err(|e| bad_input(format!("{}: {e}", a.from.display())))?;
+    let out_ck =
+        apply(&ck, &hand, &plan).map_err(|e| bad_input(format!("{}: {e}", a.from.display())))?;
     let out = match &a.out {
         Some(p) => p.clone(),
         None => {
-            let stem = a.from.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let stem = a
+                .from
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
             let mut tag = String::new();
             for f in &a.add {
                 tag.push_str(&format!("+{}", crate::hand::normalise_finger(f)));
@@ -162,7 +253,10 @@ fn graft(a: &GraftArgs) -> anyhow::Result<i32> {
         _ => false,
     };
     if same(&out, &a.from) {
-        return Err(bad_input(format!("{}: graft never overwrites its input; give another --out", out.display())));
+        return Err(bad_input(format!(
+            "{}: graft never overwrites its input; give another --out",
+            out.display()
+        )));
     }
     out_ck.save(&out, a.force).map_err(bad_input)?;
     let (lo, ln) = (&ck.meta.layout, &out_ck.meta.layout);
@@ -184,7 +278,11 @@ fn graft(a: &GraftArgs) -> anyhow::Result<i32> {
                     .inputs
                     .iter()
                     .chain(&ln.outputs)
-                    .filter(|n| lo.input_index(n).is_none() && lo.output_index(n).is_none() && !e.map.contains_key(*n))
+                    .filter(|n| {
+                        lo.input_index(n).is_none()
+                            && lo.output_index(n).is_none()
+                            && !e.map.contains_key(*n)
+                    })
                     .collect();
                 for n in fresh {
                     t.row(vec![n.clone(), "(zeros: no counterpart)".into()]);
@@ -192,7 +290,11 @@ fn graft(a: &GraftArgs) -> anyhow::Result<i32> {
                 println!("{}", t.render("    "));
             }
             "remove" => println!("  remove {}", e.finger.as_deref().unwrap_or("?")),
-            _ => println!("  widen hidden layer {} to {} units (Net2WiderNet)", e.layer.unwrap_or(0), e.size.unwrap_or(0)),
+            _ => println!(
+                "  widen hidden layer {} to {} units (Net2WiderNet)",
+                e.layer.unwrap_or(0),
+                e.size.unwrap_or(0)
+            ),
         }
     }
     println!(
@@ -227,19 +329,28 @@ fn inspect(a: &InspectArgs) -> anyhow::Result<i32> {
                 })
             );
         } else {
-            print!("{}", crate::inspect::render_diff(&d, &name, &b.display().to_string()));
+            print!(
+                "{}",
+                crate::inspect::render_diff(&d, &name, &b.display().to_string())
+            );
         }
         return Ok(0);
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&crate::inspect::json(&ck, &name, &hash))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&crate::inspect::json(&ck, &name, &hash))?
+        );
     } else {
         print!("{}", crate::inspect::render(&ck, &name, &hash));
     }
     Ok(0)
 }
 
-fn load_curriculum(file: &Path, seed: Option<u64>) -> anyhow::Result<crate::pipeline::spec::Curriculum> {
+fn load_curriculum(
+    file: &Path,
+    seed: Option<u64>,
+) -> anyhow::Result<crate::pipeline::spec::Curriculum> {
     crate::pipeline::spec::load_with_seed(file, seed).map_err(bad_input)
 }
 
@@ -255,7 +366,12 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
         keep_going: a.keep_going,
         root: a.checkpoints.clone(),
     };
-    println!("curriculum {} ({}), checkpoints in {}", cur.name, a.file.display(), crate::pipeline::runner::curriculum_dir(&cur, &a.checkpoints).display());
+    println!(
+        "curriculum {} ({}), checkpoints in {}",
+        cur.name,
+        a.file.display(),
+        crate::pipeline::runner::curriculum_dir(&cur, &a.checkpoints).display()
+    );
     let report = run(&cur, &opts)?;
     if let Some(s) = &report.interrupted {
         return Err(anyhow::Error::new(Exit {
@@ -267,7 +383,11 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
         return Ok(0);
     }
     if !report.until_not_met.is_empty() && !a.keep_going {
-        let blocked = if report.blocked.is_empty() { String::new() } else { format!("; not started: {}", report.blocked.join(", ")) };
+        let blocked = if report.blocked.is_empty() {
+            String::new()
+        } else {
+            format!("; not started: {}", report.blocked.join(", "))
+        };
         return Err(anyhow::Error::new(Exit {
             code: 3,
             message: format!(
@@ -276,7 +396,11 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
             ),
         }));
     }
-    println!("done: {} stage(s) trained, {} already up to date", report.trained.len(), report.up_to_date.len());
+    println!(
+        "done: {} stage(s) trained, {} already up to date",
+        report.trained.len(),
+        report.up_to_date.len()
+    );
     Ok(0)
 }
 
@@ -290,13 +414,18 @@ fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
                 let shape: Shape = serde_yaml::from_str(part.trim()).map_err(|_| bad_input(format!("--object: unknown shape `{part}` (sphere, cube, ellipsoid, cuboid, cylinder)")))?;
                 v.push(ObjectSpec::Shape(shape));
             }
-            Some(if v.len() == 1 { ObjectChoice::One(v.remove(0)) } else { ObjectChoice::Many(v) })
+            Some(if v.len() == 1 {
+                ObjectChoice::One(v.remove(0))
+            } else {
+                ObjectChoice::Many(v)
+            })
         }
     };
     let start = match &a.start_height {
         None => None,
         Some(s) => {
-            let parts: Vec<Result<f64, _>> = s.split(',').map(|p| p.trim().parse::<f64>()).collect();
+            let parts: Vec<Result<f64, _>> =
+                s.split(',').map(|p| p.trim().parse::<f64>()).collect();
             match parts.as_slice() {
                 [Ok(v)] => Some(ValueOrRange::Value(*v)),
                 [Ok(lo), Ok(hi)] => Some(ValueOrRange::Range([*lo, *hi])),

@@ -209,7 +209,11 @@ impl Hand {
         };
         for (axis, ja) in [("z", &s.arm.z), ("x", &s.arm.x), ("y", &s.arm.y)] {
             want(ObjKind::Joint, &ja.joint, format!("arm.{axis}.joint"));
-            want(ObjKind::Actuator, &ja.actuator, format!("arm.{axis}.actuator"));
+            want(
+                ObjKind::Actuator,
+                &ja.actuator,
+                format!("arm.{axis}.actuator"),
+            );
         }
         want(ObjKind::Body, &s.object.body, "object.body".into());
         want(ObjKind::Geom, &s.object.geom, "object.geom".into());
@@ -260,8 +264,18 @@ impl Hand {
                         n.finger
                     )));
                 };
-                let own: Vec<&String> = f.joints.iter().chain(&f.actuators).chain(&f.touch).collect();
-                let theirs: Vec<&String> = nf.joints.iter().chain(&nf.actuators).chain(&nf.touch).collect();
+                let own: Vec<&String> = f
+                    .joints
+                    .iter()
+                    .chain(&f.actuators)
+                    .chain(&f.touch)
+                    .collect();
+                let theirs: Vec<&String> = nf
+                    .joints
+                    .iter()
+                    .chain(&nf.actuators)
+                    .chain(&nf.touch)
+                    .collect();
                 for (new, old) in &n.map {
                     if !own.contains(&new) {
                         return Err(invalid(format!(
@@ -290,7 +304,13 @@ impl Hand {
             .ok_or_else(|| HandError::UnknownFinger {
                 hand: self.spec.name.clone(),
                 finger: name.to_string(),
-                known: self.spec.fingers.keys().cloned().collect::<Vec<_>>().join(", "),
+                known: self
+                    .spec
+                    .fingers
+                    .keys()
+                    .cloned()
+                    .collect::<Vec<_>>()
+                    .join(", "),
             })
     }
 
@@ -311,7 +331,12 @@ impl Hand {
     }
 
     /// The observation/action layout for these fingers (in hand order).
-    pub fn layout(&self, fingers: &[String], obs: &ObsOptions, ops: usize) -> Result<crate::layout::Layout, HandError> {
+    pub fn layout(
+        &self,
+        fingers: &[String],
+        obs: &ObsOptions,
+        ops: usize,
+    ) -> Result<crate::layout::Layout, HandError> {
         let fingers = self.resolve_fingers(fingers)?;
         let mut inputs = Vec::new();
         if !obs.touch_only {
@@ -329,7 +354,15 @@ impl Hand {
         }
         let mut actuators: Vec<String> = Vec::new();
         for f in &fingers {
-            actuators.extend(self.spec.fingers.get(f).expect("resolved").actuators.iter().cloned());
+            actuators.extend(
+                self.spec
+                    .fingers
+                    .get(f)
+                    .expect("resolved")
+                    .actuators
+                    .iter()
+                    .cloned(),
+            );
         }
         actuators.push(self.spec.arm.z.actuator.clone());
         crate::layout::Layout::new(inputs, &actuators, ops).map_err(|e| HandError::Invalid {

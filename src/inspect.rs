@@ -69,8 +69,17 @@ pub fn render(ck: &Checkpoint, path: &str, file_hash: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "checkpoint {path}");
     let _ = writeln!(s, "  sha256     {file_hash}");
-    let _ = writeln!(s, "  format     v{} (curriculum {}), created {}", m.format_version, m.crate_version, m.created_at);
-    let _ = writeln!(s, "  hand       {}, fingers [{}]", m.hand, m.fingers.join(", "));
+    let _ = writeln!(
+        s,
+        "  format     v{} (curriculum {}), created {}",
+        m.format_version, m.crate_version, m.created_at
+    );
+    let _ = writeln!(
+        s,
+        "  hand       {}, fingers [{}]",
+        m.hand,
+        m.fingers.join(", ")
+    );
     let _ = writeln!(
         s,
         "  stage      {} of curriculum {}",
@@ -83,7 +92,9 @@ pub fn render(ck: &Checkpoint, path: &str, file_hash: &str) -> String {
         m.episodes,
         m.steps,
         m.updates,
-        m.success_rate.map(|r| format!("{:.1}%", 100.0 * r)).unwrap_or_else(|| "-".into())
+        m.success_rate
+            .map(|r| format!("{:.1}%", 100.0 * r))
+            .unwrap_or_else(|| "-".into())
     );
     let groups: Vec<&str> = NETS.iter().copied().filter(|p| ck.has(p)).collect();
     let _ = writeln!(
@@ -102,7 +113,11 @@ pub fn render(ck: &Checkpoint, path: &str, file_hash: &str) -> String {
         let _ = writeln!(s, "  stage fp   {}", short(f));
     }
     if let Some(task) = &m.task {
-        let _ = writeln!(s, "  task       {}", serde_json::to_string(task).unwrap_or_default());
+        let _ = writeln!(
+            s,
+            "  task       {}",
+            serde_json::to_string(task).unwrap_or_default()
+        );
     }
     s.push_str("\nlineage\n");
     if m.lineage.is_empty() {
@@ -122,7 +137,10 @@ pub fn render(ck: &Checkpoint, path: &str, file_hash: &str) -> String {
                 e.neighbour.clone().unwrap_or_else(|| "-".into()),
                 e.init.clone().unwrap_or_else(|| "-".into()),
                 e.by.clone().unwrap_or_else(|| "-".into()),
-                e.parent_hash.as_deref().map(short).unwrap_or_else(|| "-".into()),
+                e.parent_hash
+                    .as_deref()
+                    .map(short)
+                    .unwrap_or_else(|| "-".into()),
             ]);
         }
         s.push_str(&t.render("  "));
@@ -135,7 +153,14 @@ pub fn render(ck: &Checkpoint, path: &str, file_hash: &str) -> String {
             .unwrap_or_default()
     };
     let l = &m.layout;
-    let _ = writeln!(s, "\nlayout: {} inputs, {} outputs ({} actuators x {} ops)", l.n_inputs(), l.n_outputs(), l.n_actuators(), l.ops);
+    let _ = writeln!(
+        s,
+        "\nlayout: {} inputs, {} outputs ({} actuators x {} ops)",
+        l.n_inputs(),
+        l.n_outputs(),
+        l.n_actuators(),
+        l.ops
+    );
     let mut t = Table::new(&["in", "name", "initialised from"]);
     for (i, n) in l.inputs.iter().enumerate() {
         t.row(vec![i.to_string(), n.clone(), from(n)]);
@@ -150,14 +175,24 @@ pub fn render(ck: &Checkpoint, path: &str, file_hash: &str) -> String {
     s.push_str("\n\ntensors\n");
     let mut t = Table::new(&["name", "shape", "params"]);
     for (k, v) in &ck.tensors {
-        t.row(vec![k.clone(), format!("{:?}", v.shape), v.data.len().to_string()]);
+        t.row(vec![
+            k.clone(),
+            format!("{:?}", v.shape),
+            v.data.len().to_string(),
+        ]);
     }
     s.push_str(&t.render("  "));
     let sizes: Vec<String> = std::iter::once(l.n_inputs().to_string())
         .chain(m.hidden.iter().map(|h| h.to_string()))
         .chain(std::iter::once(l.n_outputs().to_string()))
         .collect();
-    let _ = writeln!(s, "\n  network {} ReLU: {} parameters; groups: {}", sizes.join("-"), ck.param_count(), groups.join(", "));
+    let _ = writeln!(
+        s,
+        "\n  network {} ReLU: {} parameters; groups: {}",
+        sizes.join("-"),
+        ck.param_count(),
+        groups.join(", ")
+    );
     s
 }
 
@@ -189,21 +224,40 @@ pub struct Diff {
 
 pub fn diff(a: &Checkpoint, b: &Checkpoint) -> Diff {
     let (la, lb) = (&a.meta.layout, &b.meta.layout);
-    let sub = |x: &[String], y: &[String]| x.iter().filter(|n| !y.contains(n)).cloned().collect::<Vec<_>>();
+    let sub = |x: &[String], y: &[String]| {
+        x.iter()
+            .filter(|n| !y.contains(n))
+            .cloned()
+            .collect::<Vec<_>>()
+    };
     let n_layers = a.meta.hidden.len().min(b.meta.hidden.len()) + 1;
     let mut layers = Vec::new();
     if a.meta.hidden.len() == b.meta.hidden.len() {
         for i in 0..n_layers {
-            let (wa, wb) = (&a.tensors[&format!("q.{i}.weight")], &b.tensors[&format!("q.{i}.weight")]);
-            let (ba, bb) = (&a.tensors[&format!("q.{i}.bias")], &b.tensors[&format!("q.{i}.bias")]);
+            let (wa, wb) = (
+                &a.tensors[&format!("q.{i}.weight")],
+                &b.tensors[&format!("q.{i}.weight")],
+            );
+            let (ba, bb) = (
+                &a.tensors[&format!("q.{i}.bias")],
+                &b.tensors[&format!("q.{i}.bias")],
+            );
             // Rows: outputs by name for the last layer, else shared unit indices.
             let rows: Vec<(usize, usize)> = if i + 1 == n_layers {
-                la.outputs.iter().enumerate().filter_map(|(r, n)| lb.output_index(n).map(|s| (r, s))).collect()
+                la.outputs
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(r, n)| lb.output_index(n).map(|s| (r, s)))
+                    .collect()
             } else {
                 (0..wa.shape[0].min(wb.shape[0])).map(|r| (r, r)).collect()
             };
             let cols: Vec<(usize, usize)> = if i == 0 {
-                la.inputs.iter().enumerate().filter_map(|(c, n)| lb.input_index(n).map(|s| (c, s))).collect()
+                la.inputs
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(c, n)| lb.input_index(n).map(|s| (c, s)))
+                    .collect()
             } else {
                 (0..wa.shape[1].min(wb.shape[1])).map(|c| (c, c)).collect()
             };
@@ -211,7 +265,9 @@ pub fn diff(a: &Checkpoint, b: &Checkpoint) -> Diff {
             for &(ra, rb) in &rows {
                 db = db.max((ba.data[ra] - bb.data[rb]).abs());
                 for &(ca, cb) in &cols {
-                    dw = dw.max((wa.data[ra * wa.shape[1] + ca] - wb.data[rb * wb.shape[1] + cb]).abs());
+                    dw = dw.max(
+                        (wa.data[ra * wa.shape[1] + ca] - wb.data[rb * wb.shape[1] + cb]).abs(),
+                    );
                 }
             }
             layers.push((i, rows.len() * cols.len(), dw, db));
@@ -228,7 +284,13 @@ pub fn diff(a: &Checkpoint, b: &Checkpoint) -> Diff {
 
 pub fn render_diff(d: &Diff, a: &str, b: &str) -> String {
     let mut s = format!("diff {a} -> {b}\n");
-    let list = |v: &[String]| if v.is_empty() { "(none)".to_string() } else { v.join(", ") };
+    let list = |v: &[String]| {
+        if v.is_empty() {
+            "(none)".to_string()
+        } else {
+            v.join(", ")
+        }
+    };
     let _ = writeln!(s, "  inputs added    {}", list(&d.inputs_added));
     let _ = writeln!(s, "  inputs removed  {}", list(&d.inputs_removed));
     let _ = writeln!(s, "  outputs added   {}", list(&d.outputs_added));
@@ -238,7 +300,12 @@ pub fn render_diff(d: &Diff, a: &str, b: &str) -> String {
     } else {
         let mut t = Table::new(&["layer", "shared weights", "max |dw|", "max |db|"]);
         for (i, n, dw, db) in &d.layers {
-            t.row(vec![format!("q.{i}"), n.to_string(), format!("{dw:.3e}"), format!("{db:.3e}")]);
+            t.row(vec![
+                format!("q.{i}"),
+                n.to_string(),
+                format!("{dw:.3e}"),
+                format!("{db:.3e}"),
+            ]);
         }
         s.push('\n');
         s.push_str(&t.render("  "));

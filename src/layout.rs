@@ -98,7 +98,8 @@ impl Layout {
             ));
         }
         for chunk in self.outputs.chunks(self.ops) {
-            let (act, _) = split_output(&chunk[0]).ok_or_else(|| LayoutError::BadOutput(chunk[0].clone()))?;
+            let (act, _) =
+                split_output(&chunk[0]).ok_or_else(|| LayoutError::BadOutput(chunk[0].clone()))?;
             for (name, op) in chunk.iter().zip(op_names(self.ops)) {
                 match split_output(name) {
                     Some((a, o)) if a == act && o == *op => {}
@@ -124,7 +125,11 @@ impl Layout {
     pub fn actuators(&self) -> Vec<String> {
         self.outputs
             .chunks(self.ops)
-            .map(|c| split_output(&c[0]).map(|(a, _)| a.to_string()).unwrap_or_default())
+            .map(|c| {
+                split_output(&c[0])
+                    .map(|(a, _)| a.to_string())
+                    .unwrap_or_default()
+            })
             .collect()
     }
 
@@ -198,6 +203,9 @@ mod tests {
             outputs: vec!["A:-".into(), "B:0".into(), "A:+".into()],
             ops: 3,
         };
-        assert_eq!(bad.validate().unwrap_err(), LayoutError::BadGroup("A".into()));
+        assert_eq!(
+            bad.validate().unwrap_err(),
+            LayoutError::BadGroup("A".into())
+        );
     }
 }

@@ -8,7 +8,9 @@ fn main() {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
-            e.downcast_ref::<curriculum::commands::Exit>().map(|x| x.code).unwrap_or(1)
+            e.downcast_ref::<curriculum::commands::Exit>()
+                .map(|x| x.code)
+                .unwrap_or(1)
         }
     };
     std::process::exit(code);

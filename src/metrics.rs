@@ -16,7 +16,11 @@ pub struct MovingRate {
 
 impl MovingRate {
     pub fn new(window: usize) -> MovingRate {
-        MovingRate { window: window.max(1), buf: VecDeque::new(), hits: 0 }
+        MovingRate {
+            window: window.max(1),
+            buf: VecDeque::new(),
+            hits: 0,
+        }
     }
     pub fn push(&mut self, success: bool) {
         self.buf.push_back(success);
@@ -121,7 +125,11 @@ pub fn read_csv(path: &Path) -> std::io::Result<Vec<Row>> {
 
 /// Rewrite a metrics file keeping only episodes `< keep` (resume after an interrupt).
 pub fn truncate_csv(path: &Path, keep: u64) -> std::io::Result<Vec<Row>> {
-    let rows: Vec<Row> = if path.exists() { read_csv(path)? } else { Vec::new() };
+    let rows: Vec<Row> = if path.exists() {
+        read_csv(path)?
+    } else {
+        Vec::new()
+    };
     let rows: Vec<Row> = rows.into_iter().filter(|r| r.episode < keep).collect();
     let mut text = String::from(CSV_HEADER);
     text.push('\n');
@@ -141,7 +149,10 @@ pub struct CsvWriter {
 impl CsvWriter {
     pub fn append(path: &Path) -> std::io::Result<CsvWriter> {
         let new = !path.exists() || std::fs::metadata(path)?.len() == 0;
-        let mut f = std::fs::OpenOptions::new().create(true).append(true).open(path)?;
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)?;
         if new {
             writeln!(f, "{CSV_HEADER}")?;
         }
@@ -174,15 +185,43 @@ pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> 
     let panels = root.split_evenly((3, 1));
     let n = rows.len().max(2) as f64;
     let x = |r: &Row| r.episode as f64;
-    let series: [(&str, Vec<(f64, f64)>, RGBColor); 3] = [
-        ("success rate (moving average)", rows.iter().map(|r| (x(r), r.success_rate)).collect(), RGBColor(31, 119, 180)),
-        ("episode reward", rows.iter().map(|r| (x(r), r.total_reward)).collect(), RGBColor(44, 160, 44)),
-        ("mean max Q", rows.iter().map(|r| (x(r), if r.mean_max_q.is_finite() { r.mean_max_q } else { 0.0 })).collect(), RGBColor(214, 39, 40)),
+    type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
+    let series: [Series; 3] = [
+        (
+            "success rate (moving average)",
+            rows.iter().map(|r| (x(r), r.success_rate)).collect(),
+            RGBColor(31, 119, 180),
+        ),
+        (
+            "episode reward",
+            rows.iter().map(|r| (x(r), r.total_reward)).collect(),
+            RGBColor(44, 160, 44),
+        ),
+        (
+            "mean max Q",
+            rows.iter()
+                .map(|r| {
+                    (
+                        x(r),
+                        if r.mean_max_q.is_finite() {
+                            r.mean_max_q
+                        } else {
+                            0.0
+                        },
+                    )
+                })
+                .collect(),
+            RGBColor(214, 39, 40),
+        ),
     ];
     let x0 = rows.first().map(x).unwrap_or(0.0);
     let x1 = rows.last().map(x).unwrap_or(n).max(x0 + 1.0);
     for (panel, (label, pts, color)) in panels.iter().zip(series) {
-        let (mut lo, mut hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
+        let (mut lo, mut hi) = pts
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+                (a.min(p.1), b.max(p.1))
+            });
         if label.starts_with("success") {
             (lo, hi) = (0.0, 1.0);
         }
@@ -198,7 +237,11 @@ pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> 
             .y_label_area_size(56)
             .caption(label, ("sans-serif", 15))
             .build_cartesian_2d(x0..x1, lo..hi)?;
-        chart.configure_mesh().x_desc("episode").light_line_style(WHITE.mix(0.0)).draw()?;
+        chart
+            .configure_mesh()
+            .x_desc("episode")
+            .light_line_style(WHITE.mix(0.0))
+            .draw()?;
         chart.draw_series(LineSeries::new(pts, &color))?;
     }
     root.present()?;

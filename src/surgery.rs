@@ -10,6 +10,7 @@
 //! - `zero`: F's input columns are zero, output rows copy N's: exactly function-preserving.
 //! - `split` (Net2Net): copy, then halve N's and F's input columns: the function is
 //!   unchanged while F's inputs mirror N's.
+//!
 //! New names with no counterpart in the map start from zeros (columns and rows).
 use crate::checkpoint::{Checkpoint, LineageEntry, Tensor, NETS};
 use crate::hand::{Hand, HandError, ObsOptions};
@@ -83,7 +84,11 @@ pub enum SurgeryError {
     #[error("widen: hidden layer {layer} does not exist (network has {count} hidden layers)")]
     NoLayer { layer: usize, count: usize },
     #[error("widen: hidden layer {layer} has {current} units; the new size {size} must be larger")]
-    NotWider { layer: usize, current: usize, size: usize },
+    NotWider {
+        layer: usize,
+        current: usize,
+        size: usize,
+    },
     #[error("cannot remove every finger")]
     NoFingersLeft,
 }
@@ -137,8 +142,16 @@ pub fn apply(ck: &Checkpoint, hand: &Hand, plan: &Plan) -> Result<Checkpoint, Su
         }
         let new_layout = hand.layout(&fingers, &opts, ops)?;
         let old = out.meta.layout.clone();
-        let src_in: Vec<Source> = new_layout.inputs.iter().map(|n| Source::Old(old.input_index(n).expect("subset"))).collect();
-        let src_out: Vec<Source> = new_layout.outputs.iter().map(|n| Source::Old(old.output_index(n).expect("subset"))).collect();
+        let src_in: Vec<Source> = new_layout
+            .inputs
+            .iter()
+            .map(|n| Source::Old(old.input_index(n).expect("subset")))
+            .collect();
+        let src_out: Vec<Source> = new_layout
+            .outputs
+            .iter()
+            .map(|n| Source::Old(old.output_index(n).expect("subset")))
+            .collect();
         remap(&mut out, &src_in, &src_out, &[]);
         out.meta.layout = new_layout;
         out.meta.fingers = fingers.clone();
@@ -164,9 +177,14 @@ pub fn apply(ck: &Checkpoint, hand: &Hand, plan: &Plan) -> Result<Checkpoint, Su
     }
     let adds = hand.resolve_fingers(&adds)?;
     for f in adds {
-        let (neighbour, map) = hand.graft_map(&f).map_err(|_| SurgeryError::NeighbourUndefined(f.clone()))?;
+        let (neighbour, map) = hand
+            .graft_map(&f)
+            .map_err(|_| SurgeryError::NeighbourUndefined(f.clone()))?;
         if !fingers.contains(&neighbour) {
-            return Err(SurgeryError::NoNeighbour { finger: f, neighbour });
+            return Err(SurgeryError::NoNeighbour {
+                finger: f,
+                neighbour,
+            });
         }
         let mut new_fingers = fingers.clone();
         new_fingers.push(f.clone());
@@ -190,7 +208,10 @@ pub fn apply(ck: &Checkpoint, hand: &Hand, plan: &Plan) -> Result<Checkpoint, Su
                     if let (Some(i), Init::Split) = (from, plan.init) {
                         halve.push(i);
                     }
-                    Source::New { from, scale: in_scale }
+                    Source::New {
+                        from,
+                        scale: in_scale,
+                    }
                 }
             })
             .collect();
@@ -255,7 +276,8 @@ pub fn apply(ck: &Checkpoint, hand: &Hand, plan: &Plan) -> Result<Checkpoint, Su
     if plan.parent_hash.is_some() {
         out.meta.parent_hash = plan.parent_hash.clone();
     }
-    out.validate("<grafted>").expect("surgery keeps the checkpoint consistent");
+    out.validate("<grafted>")
+        .expect("surgery keeps the checkpoint consistent");
     Ok(out)
 }
 
@@ -288,7 +310,14 @@ fn remap(ck: &mut Checkpoint, src_in: &[Source], src_out: &[Source], halve: &[us
         let mut nw = vec![0.0f32; rows * n];
         for (j, s) in src_in.iter().enumerate() {
             let (from, scale) = match *s {
-                Source::Old(i) => (Some(i), if !is_moment && halve.contains(&j) { 0.5 } else { 1.0 }),
+                Source::Old(i) => (
+                    Some(i),
+                    if !is_moment && halve.contains(&j) {
+                        0.5
+                    } else {
+                        1.0
+                    },
+                ),
                 Source::New { from, scale } => (if is_moment { None } else { from }, scale),
             };
             if let Some(i) = from {
@@ -316,23 +345,36 @@ fn remap(ck: &mut Checkpoint, src_in: &[Source], src_out: &[Source], halve: &[us
                 nb[r] = b.data[i];
             }
         }
-        ck.tensors.insert(wname, Tensor::new(vec![src_out.len(), cols], nw));
-        ck.tensors.insert(bname, Tensor::new(vec![src_out.len()], nb));
+        ck.tensors
+            .insert(wname, Tensor::new(vec![src_out.len(), cols], nw));
+        ck.tensors
+            .insert(bname, Tensor::new(vec![src_out.len()], nb));
     }
 }
 
 /// Net2WiderNet on hidden layer `layer`: new units replicate randomly chosen existing
 /// ones; the outgoing weights of every replicated unit are divided by its copy count.
-fn widen(ck: &mut Checkpoint, layer: usize, size: usize, rng: &mut impl Rng) -> Result<(), SurgeryError> {
+fn widen(
+    ck: &mut Checkpoint,
+    layer: usize,
+    size: usize,
+    rng: &mut impl Rng,
+) -> Result<(), SurgeryError> {
     let count = ck.meta.hidden.len();
     if layer >= count {
         return Err(SurgeryError::NoLayer { layer, count });
     }
     let h = ck.meta.hidden[layer];
     if size <= h {
-        return Err(SurgeryError::NotWider { layer, current: h, size });
+        return Err(SurgeryError::NotWider {
+            layer,
+            current: h,
+            size,
+        });
     }
-    let g: Vec<usize> = (0..size).map(|j| if j < h { j } else { rng.gen_range(0..h) }).collect();
+    let g: Vec<usize> = (0..size)
+        .map(|j| if j < h { j } else { rng.gen_range(0..h) })
+        .collect();
     let mut copies = vec![0usize; h];
     for &u in &g {
         copies[u] += 1;
@@ -367,7 +409,11 @@ fn widen(ck: &mut Checkpoint, layer: usize, size: usize, rng: &mut impl Rng) -> 
             if j >= h && is_moment {
                 continue;
             }
-            let scale = if is_moment { 1.0 } else { 1.0 / copies[u] as f32 };
+            let scale = if is_moment {
+                1.0
+            } else {
+                1.0 / copies[u] as f32
+            };
             for r in 0..rows {
                 nw[r * size + j] = w.data[r * h + u] * scale;
             }
@@ -408,7 +454,12 @@ pub fn graft_to_fingers(
 
 /// The fingers a graft plan would end with, or why it cannot work (for validation
 /// before anything runs).
-pub fn plan_fingers(hand: &Hand, have: &[String], add: &[String], remove: &[String]) -> Result<Vec<String>, SurgeryError> {
+pub fn plan_fingers(
+    hand: &Hand,
+    have: &[String],
+    add: &[String],
+    remove: &[String],
+) -> Result<Vec<String>, SurgeryError> {
     let mut fingers = hand.resolve_fingers(have)?;
     for r in remove {
         let (f, _) = hand.finger(r)?;
@@ -426,9 +477,14 @@ pub fn plan_fingers(hand: &Hand, have: &[String], add: &[String], remove: &[Stri
         adds.push(f.to_string());
     }
     for f in hand.resolve_fingers(&adds)? {
-        let (neighbour, _) = hand.graft_map(&f).map_err(|_| SurgeryError::NeighbourUndefined(f.clone()))?;
+        let (neighbour, _) = hand
+            .graft_map(&f)
+            .map_err(|_| SurgeryError::NeighbourUndefined(f.clone()))?;
         if !fingers.contains(&neighbour) {
-            return Err(SurgeryError::NoNeighbour { finger: f, neighbour });
+            return Err(SurgeryError::NoNeighbour {
+                finger: f,
+                neighbour,
+            });
         }
         fingers.push(f);
         fingers = hand.resolve_fingers(&fingers)?;

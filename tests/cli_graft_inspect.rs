@@ -23,7 +23,11 @@ fn make(dir: &Path, hand: &str, fingers: &[&str]) -> PathBuf {
 
 fn run(cmd: &mut Command) -> (i32, String, String) {
     let o = cmd.output().unwrap();
-    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
 }
 
 fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
@@ -31,7 +35,10 @@ fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
         .unwrap()
         .map(|e| {
             let e = e.unwrap();
-            (e.file_name().to_string_lossy().into_owned(), std::fs::read(e.path()).unwrap())
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
         })
         .collect();
     v.sort();
@@ -43,19 +50,43 @@ fn graft_adds_the_middle_finger_and_inspect_shows_where_it_came_from() {
     let dir = tempfile::tempdir().unwrap();
     let src = make(dir.path(), "mpl", &["thumb", "index"]);
     let before = std::fs::read(&src).unwrap();
-    let (code, out, err) = run(bin().args(["graft", "--from"]).arg(&src).args(["--add", "middle_finger"]));
+    let (code, out, err) = run(bin()
+        .args(["graft", "--from"])
+        .arg(&src)
+        .args(["--add", "middle_finger"]));
     assert_eq!(code, 0, "{out}{err}");
     let dst = dir.path().join("final+middle.safetensors");
     assert!(dst.exists(), "{out}");
-    assert!(out.contains("joint:middle_MCP") && out.contains("joint:index_MCP") && out.contains("15 -> 21 inputs"), "{out}");
-    assert_eq!(std::fs::read(&src).unwrap(), before, "the input is never touched");
+    assert!(
+        out.contains("joint:middle_MCP")
+            && out.contains("joint:index_MCP")
+            && out.contains("15 -> 21 inputs"),
+        "{out}"
+    );
+    assert_eq!(
+        std::fs::read(&src).unwrap(),
+        before,
+        "the input is never touched"
+    );
     let ck = Checkpoint::load(&dst).unwrap();
     assert_eq!(ck.meta.layout.n_outputs(), 24);
-    assert_eq!(ck.meta.parent_hash.as_deref(), Some(curriculum::checkpoint::file_hash(&src).unwrap().as_str()));
+    assert_eq!(
+        ck.meta.parent_hash.as_deref(),
+        Some(curriculum::checkpoint::file_hash(&src).unwrap().as_str())
+    );
 
     let (code, out, _) = run(bin().arg("inspect").arg(&dst));
     assert_eq!(code, 0);
-    for want in ["lineage", "add", "middle", "<- joint:index_MCP (graft #1)", "A_middle_MCP:+", "q.0.weight", "[16, 21]", "target and Adam state stored"] {
+    for want in [
+        "lineage",
+        "add",
+        "middle",
+        "<- joint:index_MCP (graft #1)",
+        "A_middle_MCP:+",
+        "q.0.weight",
+        "[16, 21]",
+        "target and Adam state stored",
+    ] {
         assert!(out.contains(want), "inspect lacks `{want}`:\n{out}");
     }
     let (code, out, _) = run(bin().arg("inspect").arg(&dst).arg("--json"));
@@ -67,11 +98,18 @@ fn graft_adds_the_middle_finger_and_inspect_shows_where_it_came_from() {
     let (code, out, _) = run(bin().arg("inspect").arg(&src).arg("--diff").arg(&dst));
     assert_eq!(code, 0);
     assert!(out.contains("inputs added    joint:middle_MCP"), "{out}");
-    assert!(out.contains("0.000e0"), "shared weights are unchanged by copy-graft: {out}");
+    assert!(
+        out.contains("0.000e0"),
+        "shared weights are unchanged by copy-graft: {out}"
+    );
 
     // Widen and split in one go, with an explicit --out.
     let w = dir.path().join("wide.safetensors");
-    let (code, out, err) = run(bin().args(["graft", "--from"]).arg(&dst).args(["--widen", "0=24", "--init", "split", "--out"]).arg(&w));
+    let (code, out, err) = run(bin()
+        .args(["graft", "--from"])
+        .arg(&dst)
+        .args(["--widen", "0=24", "--init", "split", "--out"])
+        .arg(&w));
     assert_eq!(code, 0, "{out}{err}");
     assert_eq!(Checkpoint::load(&w).unwrap().meta.hidden, vec![24, 8]);
 }
@@ -81,32 +119,64 @@ fn bad_graft_requests_fail_cleanly_and_change_no_file() {
     let dir = tempfile::tempdir().unwrap();
     let src = make(dir.path(), "mpl", &["thumb", "index"]);
     std::fs::write(dir.path().join("final+middle.safetensors"), b"existing").unwrap();
-    std::fs::write(dir.path().join("trunc.safetensors"), &std::fs::read(&src).unwrap()[..200]).unwrap();
+    std::fs::write(
+        dir.path().join("trunc.safetensors"),
+        &std::fs::read(&src).unwrap()[..200],
+    )
+    .unwrap();
     let before = snapshot(dir.path());
     let cases: Vec<(Vec<String>, &str)> = vec![
         (vec!["--add".into(), "sixth_finger".into()], "sixth_finger"),
         (vec!["--add".into(), "index".into()], "already"),
         (vec!["--add".into(), "ring".into()], "neighbour"),
         (vec!["--add".into(), "middle".into()], "exists"),
-        (vec!["--add".into(), "middle".into(), "--init".into(), "clone".into()], "init"),
+        (
+            vec![
+                "--add".into(),
+                "middle".into(),
+                "--init".into(),
+                "clone".into(),
+            ],
+            "init",
+        ),
         (vec!["--widen".into(), "zero=5".into()], "LAYER=SIZE"),
-        (vec!["--add".into(), "middle".into(), "--out".into(), src.display().to_string(), "--force".into()], "never overwrites"),
+        (
+            vec![
+                "--add".into(),
+                "middle".into(),
+                "--out".into(),
+                src.display().to_string(),
+                "--force".into(),
+            ],
+            "never overwrites",
+        ),
     ];
     for (args, want) in cases {
         let (code, out, err) = run(bin().args(["graft", "--from"]).arg(&src).args(&args));
         assert_eq!(code, 2, "{args:?}: {out}{err}");
         assert!(err.contains(want), "{args:?}: expected `{want}` in: {err}");
     }
-    let (code, _, err) = run(bin().args(["graft", "--from"]).arg(dir.path().join("trunc.safetensors")).args(["--add", "middle"]));
+    let (code, _, err) = run(bin()
+        .args(["graft", "--from"])
+        .arg(dir.path().join("trunc.safetensors"))
+        .args(["--add", "middle"]));
     assert_eq!(code, 2);
-    assert!(err.contains("trunc.safetensors") && err.contains("truncated"), "{err}");
+    assert!(
+        err.contains("trunc.safetensors") && err.contains("truncated"),
+        "{err}"
+    );
     // A checkpoint of another hand with a finger that hand lacks.
     let other = tempfile::tempdir().unwrap();
     let g = make(other.path(), "gripper", &["claw_left", "claw_right"]);
-    let (code, _, err) = run(bin().args(["graft", "--from"]).arg(&g).args(["--add", "middle"]));
+    let (code, _, err) = run(bin()
+        .args(["graft", "--from"])
+        .arg(&g)
+        .args(["--add", "middle"]));
     assert_eq!(code, 2);
     assert!(err.contains("middle") && err.contains("gripper"), "{err}");
     assert_eq!(snapshot(dir.path()), before, "no file changed");
-    let (code, _, err) = run(bin().arg("inspect").arg(dir.path().join("trunc.safetensors")));
+    let (code, _, err) = run(bin()
+        .arg("inspect")
+        .arg(dir.path().join("trunc.safetensors")));
     assert_eq!(code, 2, "{err}");
 }

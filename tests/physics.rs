@@ -12,9 +12,16 @@ fn mpl_model_matches_the_study() {
     let hand = Hand::by_name("mpl").unwrap();
     let m = hand.load_model().unwrap();
     let joints = m.names(ObjKind::Joint);
-    let hinges: Vec<&String> = joints.iter().filter(|j| !j.starts_with("arm_") && *j != "object").collect();
+    let hinges: Vec<&String> = joints
+        .iter()
+        .filter(|j| !j.starts_with("arm_") && *j != "object")
+        .collect();
     assert_eq!(hinges.len(), 22, "22 hinge joints: {hinges:?}");
-    assert_eq!(joints.iter().filter(|j| j.starts_with("arm_")).count(), 3, "x/y/z arm slides");
+    assert_eq!(
+        joints.iter().filter(|j| j.starts_with("arm_")).count(),
+        3,
+        "x/y/z arm slides"
+    );
     let acts = m.names(ObjKind::Actuator);
     assert_eq!(acts.len(), 16, "13 servos + 3 arm actuators: {acts:?}");
     assert_eq!(acts.iter().filter(|a| !a.starts_with("A_arm_")).count(), 13);
@@ -35,8 +42,20 @@ fn mpl_model_matches_the_study() {
 fn gripper_model_matches_the_study() {
     let hand = Hand::by_name("gripper").unwrap();
     let m = hand.load_model().unwrap();
-    assert_eq!(m.names(ObjKind::Sensor).len(), 10, "2 touch per finger x 4 + 2 on the claws");
-    for j in ["arm_x", "arm_y", "arm_z", "wrist_flex", "wrist_abd", "claw_left", "claw_right"] {
+    assert_eq!(
+        m.names(ObjKind::Sensor).len(),
+        10,
+        "2 touch per finger x 4 + 2 on the claws"
+    );
+    for j in [
+        "arm_x",
+        "arm_y",
+        "arm_z",
+        "wrist_flex",
+        "wrist_abd",
+        "claw_left",
+        "claw_right",
+    ] {
         m.id(ObjKind::Joint, j).unwrap();
         m.id(ObjKind::Actuator, &format!("A_{j}")).unwrap();
     }
@@ -46,22 +65,42 @@ fn gripper_model_matches_the_study() {
 #[test]
 fn layouts_have_the_study_sizes() {
     let g = Hand::by_name("gripper").unwrap();
-    let l = g.layout(&fingers(&["claw_left", "claw_right"]), &ObsOptions::default(), 3).unwrap();
+    let l = g
+        .layout(
+            &fingers(&["claw_left", "claw_right"]),
+            &ObsOptions::default(),
+            3,
+        )
+        .unwrap();
     assert_eq!((l.n_inputs(), l.n_outputs()), (11, 9));
     let mpl = Hand::by_name("mpl").unwrap();
-    let l2 = mpl.layout(&fingers(&["thumb", "index"]), &ObsOptions::default(), 3).unwrap();
+    let l2 = mpl
+        .layout(&fingers(&["thumb", "index"]), &ObsOptions::default(), 3)
+        .unwrap();
     assert_eq!((l2.n_inputs(), l2.n_outputs()), (15, 21));
     assert_eq!(l2.inputs[0], "joint:thumb_ABD");
     assert_eq!(l2.inputs[8], "arm:z");
     assert_eq!(l2.inputs[14], "touch:S_index_distal");
     assert_eq!(l2.outputs[20], "A_arm_z:+");
     // + middle: 3 joints and 3 sensors in, 1 actuator (3 ops) out.
-    let l3 = mpl.layout(&fingers(&["thumb", "index", "middle_finger"]), &ObsOptions::default(), 3).unwrap();
+    let l3 = mpl
+        .layout(
+            &fingers(&["thumb", "index", "middle_finger"]),
+            &ObsOptions::default(),
+            3,
+        )
+        .unwrap();
     assert_eq!((l3.n_inputs(), l3.n_outputs()), (21, 24));
     assert!(l3.inputs.contains(&"joint:middle_MCP".to_string()));
     assert!(l3.outputs.contains(&"A_middle_MCP:0".to_string()));
     // Variants: touch only, 2 ops.
-    let t = g.layout(&fingers(&["claw_left", "claw_right"]), &ObsOptions { touch_only: true }, 2).unwrap();
+    let t = g
+        .layout(
+            &fingers(&["claw_left", "claw_right"]),
+            &ObsOptions { touch_only: true },
+            2,
+        )
+        .unwrap();
     assert_eq!((t.n_inputs(), t.n_outputs()), (8, 6));
 }
 
@@ -83,15 +122,27 @@ fn every_hand_yaml_name_resolves() {
 fn scripted_gripper_lifts_the_sphere() {
     let mut env = env("gripper", &["claw_left", "claw_right"], &gripper_task(), 7);
     let o = close_then_lift(&mut env, &["A_claw_left:+", "A_claw_right:+"], 24);
-    assert!(o.success && o.terminated, "gripper did not lift: {o:?}, object at {:?}", env.object_pos());
+    assert!(
+        o.success && o.terminated,
+        "gripper did not lift: {o:?}, object at {:?}",
+        env.object_pos()
+    );
     assert!(env.object_pos()[2] > 0.26);
 }
 
 #[test]
 fn scripted_mpl_thumb_index_lifts_the_cube() {
     let mut env = env("mpl", &["thumb", "index"], &Task::default(), 7);
-    let o = close_then_lift(&mut env, &["A_index_MCP:+", "A_thumb_MCP:+", "A_thumb_PIP:+"], 30);
-    assert!(o.success && o.terminated, "MPL did not lift: {o:?}, object at {:?}", env.object_pos());
+    let o = close_then_lift(
+        &mut env,
+        &["A_index_MCP:+", "A_thumb_MCP:+", "A_thumb_PIP:+"],
+        30,
+    );
+    assert!(
+        o.success && o.terminated,
+        "MPL did not lift: {o:?}, object at {:?}",
+        env.object_pos()
+    );
     assert!(env.object_pos()[2] > 0.25);
 }
 
@@ -112,23 +163,30 @@ fn touch_sensors_respond_and_are_clipped() {
     let l = env.layout().clone();
     let mut obs = vec![0.0; l.n_inputs()];
     env.reset(&mut obs).unwrap();
-    assert!(obs[3..].iter().all(|&v| v == 0.0), "no touch before closing: {obs:?}");
+    assert!(
+        obs[3..].iter().all(|&v| v == 0.0),
+        "no touch before closing: {obs:?}"
+    );
     let cl = l.output_index("A_claw_left:+").unwrap();
     let cr = l.output_index("A_claw_right:+").unwrap();
     for t in 0..24 {
-        env.step(&[if t % 2 == 0 { cl } else { cr }], &mut obs).unwrap();
+        env.step(&[if t % 2 == 0 { cl } else { cr }], &mut obs)
+            .unwrap();
     }
     let raw = env.sensor("S_left_a_tip").unwrap();
     assert!(raw > 2.0, "squeezing gives a force above the clip: {raw}");
     assert!(obs[3..].iter().all(|&v| (0.0..=2.0).contains(&v)));
-    assert!(obs[3..].iter().any(|&v| v == 2.0), "{obs:?}");
+    assert!(obs[3..].contains(&2.0), "{obs:?}");
 }
 
 #[test]
 fn same_seed_same_trajectory_different_seed_different_start() {
     let mut task = gripper_task();
     task.start_height = ValueOrRange::Range([0.10, 0.20]);
-    task.object = ObjectChoice::Many(vec![ObjectSpec::Shape(Shape::Sphere), ObjectSpec::Shape(Shape::Cube)]);
+    task.object = ObjectChoice::Many(vec![
+        ObjectSpec::Shape(Shape::Sphere),
+        ObjectSpec::Shape(Shape::Cube),
+    ]);
     let run = |seed: u64| {
         let mut e = env("gripper", &["claw_left", "claw_right"], &task, seed);
         let n = e.layout().n_inputs();
@@ -152,8 +210,10 @@ fn same_seed_same_trajectory_different_seed_different_start() {
 
 #[test]
 fn object_shapes_change_per_episode_without_reloading() {
-    let mut task = Task::default();
-    task.object = ObjectChoice::Many(Shape::ALL.iter().map(|s| ObjectSpec::Shape(*s)).collect());
+    let task = Task {
+        object: ObjectChoice::Many(Shape::ALL.iter().map(|s| ObjectSpec::Shape(*s)).collect()),
+        ..Task::default()
+    };
     let mut e = env("mpl", &["thumb", "index"], &task, 3);
     let mut obs = vec![0.0; e.layout().n_inputs()];
     let mut seen = std::collections::BTreeSet::new();
@@ -161,7 +221,11 @@ fn object_shapes_change_per_episode_without_reloading() {
         e.reset(&mut obs).unwrap();
         let z = e.object_pos()[2];
         seen.insert(e.object_label());
-        assert!(z > 0.015 && z < 0.04, "object rests on the table: z = {z} for {}", e.object_label());
+        assert!(
+            z > 0.015 && z < 0.04,
+            "object rests on the table: z = {z} for {}",
+            e.object_label()
+        );
     }
     assert_eq!(seen.len(), 5, "{seen:?}");
 }
@@ -171,20 +235,41 @@ fn missing_and_malformed_xml_give_clear_errors() {
     let e = Model::from_xml_path("models/does_not_exist.xml").unwrap_err();
     assert!(matches!(e, MjError::MissingFile { .. }));
     assert!(e.to_string().contains("does_not_exist.xml"));
-    let e = Model::from_xml_str("<mujoco><worldbody><body><geom type='sphere'></body></worldbody></mujoco>").unwrap_err();
+    let e = Model::from_xml_str(
+        "<mujoco><worldbody><body><geom type='sphere'></body></worldbody></mujoco>",
+    )
+    .unwrap_err();
     let msg = e.to_string();
-    assert!(msg.to_lowercase().contains("line"), "MuJoCo's message with a line number: {msg}");
-    let e = Model::from_xml_str("<mujoco><worldbody><geom type='nonsense' size='1'/></worldbody></mujoco>").unwrap_err();
-    assert!(e.to_string().contains("nonsense") || e.to_string().contains("type"), "{e}");
+    assert!(
+        msg.to_lowercase().contains("line"),
+        "MuJoCo's message with a line number: {msg}"
+    );
+    let e = Model::from_xml_str(
+        "<mujoco><worldbody><geom type='nonsense' size='1'/></worldbody></mujoco>",
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string().contains("nonsense") || e.to_string().contains("type"),
+        "{e}"
+    );
 }
 
 #[test]
 fn unknown_finger_is_a_clear_error() {
     let hand = Hand::by_name("mpl").unwrap();
-    let e = hand.resolve_fingers(&fingers(&["thumb", "sixth_finger"])).unwrap_err();
+    let e = hand
+        .resolve_fingers(&fingers(&["thumb", "sixth_finger"]))
+        .unwrap_err();
     let msg = e.to_string();
-    assert!(msg.contains("sixth_finger") && msg.contains("middle"), "{msg}");
-    assert_eq!(hand.resolve_fingers(&fingers(&["index_finger", "thumb"])).unwrap(), fingers(&["thumb", "index"]));
+    assert!(
+        msg.contains("sixth_finger") && msg.contains("middle"),
+        "{msg}"
+    );
+    assert_eq!(
+        hand.resolve_fingers(&fingers(&["index_finger", "thumb"]))
+            .unwrap(),
+        fingers(&["thumb", "index"])
+    );
 }
 
 #[test]
@@ -197,7 +282,10 @@ fn unknown_joint_in_hand_yaml_names_it() {
     let p = dir.path().join("bad.hand.yaml");
     std::fs::write(&p, bad).unwrap();
     let msg = Hand::load(&p).unwrap_err().to_string();
-    assert!(msg.contains("claw_lfet") && msg.contains("fingers.claw_left.joints"), "{msg}");
+    assert!(
+        msg.contains("claw_lfet") && msg.contains("fingers.claw_left.joints"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -214,5 +302,11 @@ fn nan_control_is_refused() {
 fn unknown_names_are_typed_errors() {
     let m = Hand::by_name("mpl").unwrap().load_model().unwrap();
     let e = m.id(ObjKind::Sensor, "S_index_nail").unwrap_err();
-    assert_eq!(e, MjError::UnknownName { kind: ObjKind::Sensor, name: "S_index_nail".into() });
+    assert_eq!(
+        e,
+        MjError::UnknownName {
+            kind: ObjKind::Sensor,
+            name: "S_index_nail".into()
+        }
+    );
 }

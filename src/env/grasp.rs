@@ -70,20 +70,39 @@ fn object_shape(shape: Shape, size: &[f64]) -> GeomShape {
     match shape {
         Shape::Sphere => GeomShape::Sphere { radius: size[0] },
         Shape::Cube => GeomShape::Box { half: [size[0]; 3] },
-        Shape::Cuboid => GeomShape::Box { half: [size[0], size[1], size[2]] },
-        Shape::Ellipsoid => GeomShape::Ellipsoid { radii: [size[0], size[1], size[2]] },
-        Shape::Cylinder => GeomShape::Cylinder { radius: size[0], half_height: size[1] },
+        Shape::Cuboid => GeomShape::Box {
+            half: [size[0], size[1], size[2]],
+        },
+        Shape::Ellipsoid => GeomShape::Ellipsoid {
+            radii: [size[0], size[1], size[2]],
+        },
+        Shape::Cylinder => GeomShape::Cylinder {
+            radius: size[0],
+            half_height: size[1],
+        },
     }
 }
 
 impl GraspEnv {
     /// Build from a hand, its enabled fingers and a task. `model` may be shared by many
     /// envs (each clones it on its first object change).
-    pub fn new(hand: &Hand, model: Arc<Model>, fingers: &[String], task: &Task, seed: u64) -> Result<GraspEnv, BuildError> {
+    pub fn new(
+        hand: &Hand,
+        model: Arc<Model>,
+        fingers: &[String],
+        task: &Task,
+        seed: u64,
+    ) -> Result<GraspEnv, BuildError> {
         task.validate("task.").map_err(BuildError::Task)?;
         hand.check_against(&model)?;
         let spec = &hand.spec;
-        let layout = hand.layout(fingers, &ObsOptions { touch_only: task.touch_only }, task.ops)?;
+        let layout = hand.layout(
+            fingers,
+            &ObsOptions {
+                touch_only: task.touch_only,
+            },
+            task.ops,
+        )?;
         let fingers = hand.resolve_fingers(fingers)?;
         let mut data = Data::new(model.clone())?;
         let m = &*model;
@@ -105,7 +124,11 @@ impl GraspEnv {
         let mut controlled = Vec::new();
         for a in layout.actuators() {
             let id = m.id(ObjKind::Actuator, &a)?;
-            let step = if a == spec.arm.z.actuator { arm_step } else { joint_step };
+            let step = if a == spec.arm.z.actuator {
+                arm_step
+            } else {
+                joint_step
+            };
             controlled.push(Controlled {
                 actuator: id,
                 step,
@@ -127,11 +150,13 @@ impl GraspEnv {
         let qpos0 = m.qpos0().to_vec();
         let mut preshape_qpos = Vec::new();
         for (j, angle) in &preshape {
-            let jid = m.id(ObjKind::Joint, j).map_err(|_| {
-                BuildError::Task(format!("task.preshape: unknown joint `{j}`"))
-            })?;
+            let jid = m
+                .id(ObjKind::Joint, j)
+                .map_err(|_| BuildError::Task(format!("task.preshape: unknown joint `{j}`")))?;
             if !angle.is_finite() {
-                return Err(BuildError::Task(format!("task.preshape.{j}: not a finite number")));
+                return Err(BuildError::Task(format!(
+                    "task.preshape.{j}: not a finite number"
+                )));
             }
             preshape_qpos.push((m.jnt_qposadr(jid), *angle));
         }
@@ -141,7 +166,10 @@ impl GraspEnv {
             let r = m.actuator_ctrlrange(a);
             let v = match preshape.get(&joint) {
                 Some(v) => *v,
-                None => m.id(ObjKind::Joint, &joint).map(|j| qpos0[m.jnt_qposadr(j)]).unwrap_or(0.0),
+                None => m
+                    .id(ObjKind::Joint, &joint)
+                    .map(|j| qpos0[m.jnt_qposadr(j)])
+                    .unwrap_or(0.0),
             };
             *target = v.clamp(r[0], r[1]);
         }
@@ -183,7 +211,10 @@ impl GraspEnv {
             preshape_qpos,
             arm_z_qpos: m.jnt_qposadr(arm_z_joint),
             arm_z_act: m.id(ObjKind::Actuator, &spec.arm.z.actuator)?,
-            arm_xy_act: [m.id(ObjKind::Actuator, &spec.arm.x.actuator)?, m.id(ObjKind::Actuator, &spec.arm.y.actuator)?],
+            arm_xy_act: [
+                m.id(ObjKind::Actuator, &spec.arm.x.actuator)?,
+                m.id(ObjKind::Actuator, &spec.arm.y.actuator)?,
+            ],
             object_body,
             object_geom: m.id(ObjKind::Geom, &spec.object.geom)?,
             object_qpos: m.jnt_qposadr(m.id(ObjKind::Joint, &spec.object.joint)?),
@@ -215,7 +246,10 @@ impl GraspEnv {
     }
     /// Current targets of the controlled actuators (Layout actuator order).
     pub fn targets(&self) -> Vec<f64> {
-        self.controlled.iter().map(|c| self.data.ctrl()[c.actuator]).collect()
+        self.controlled
+            .iter()
+            .map(|c| self.data.ctrl()[c.actuator])
+            .collect()
     }
     /// Raw value of a sensor by name (for tests and diagnostics).
     pub fn sensor(&self, name: &str) -> Result<f64, MjError> {
@@ -225,7 +259,9 @@ impl GraspEnv {
     }
     /// Label of the current episode's object.
     pub fn object_label(&self) -> String {
-        self.current.map(|i| self.objects[i].spec.label()).unwrap_or_default()
+        self.current
+            .map(|i| self.objects[i].spec.label())
+            .unwrap_or_default()
     }
     /// Set an actuator target directly by name (scripted controllers in tests).
     pub fn set_target(&mut self, actuator: &str, value: f64) -> Result<(), MjError> {
@@ -282,7 +318,11 @@ impl GraspEnv {
                 return (-1.0, true, false);
             }
         } else if z > goal {
-            return if touch_ok { (10.0, true, true) } else { (0.0, true, false) };
+            return if touch_ok {
+                (10.0, true, true)
+            } else {
+                (0.0, true, false)
+            };
         }
         match self.task.reward {
             RewardKind::Height => (z as f32, false, false),
@@ -315,7 +355,9 @@ impl Env for GraspEnv {
         if self.current != Some(pick) {
             let o = &self.objects[pick];
             let (g, shape, density) = (self.object_geom, o.shape, o.density);
-            self.data.model_mut().set_geom_shape(g, shape, Some(density))?;
+            self.data
+                .model_mut()
+                .set_geom_shape(g, shape, Some(density))?;
             self.data.set_const()?;
             self.current = Some(pick);
         }
@@ -336,7 +378,8 @@ impl Env for GraspEnv {
             self.data.set_ctrl(a, t)?;
         }
         let rz = self.data.model().actuator_ctrlrange(self.arm_z_act);
-        self.data.set_ctrl(self.arm_z_act, start_z.clamp(rz[0], rz[1]))?;
+        self.data
+            .set_ctrl(self.arm_z_act, start_z.clamp(rz[0], rz[1]))?;
         self.data.forward()?;
         // Let the coupled joints and the object settle (0.1 s) before the first observation.
         self.data.step_n(50)?;
@@ -360,7 +403,10 @@ impl Env for GraspEnv {
             };
             let sign = op_sign(op_names(ops)[a % ops]).expect("valid op");
             let cur = self.data.ctrl()[c.actuator];
-            self.data.set_ctrl(c.actuator, (cur + sign * c.step).clamp(c.range[0], c.range[1]))?;
+            self.data.set_ctrl(
+                c.actuator,
+                (cur + sign * c.step).clamp(c.range[0], c.range[1]),
+            )?;
         }
         if let Some(sh) = &self.task.shaking {
             if self.data.xpos(self.object_body)[2] > sh.above {
@@ -374,8 +420,13 @@ impl Env for GraspEnv {
         let report = self.data.step_n(self.task.substeps)?;
         self.t += 1;
         let z = self.data.xpos(self.object_body)[2];
-        let unstable = report.unstable() || !z.is_finite() || self.data.qpos().iter().any(|v| !v.is_finite());
-        let (reward, terminated, success) = if unstable { (0.0, false, false) } else { self.reward(z) };
+        let unstable =
+            report.unstable() || !z.is_finite() || self.data.qpos().iter().any(|v| !v.is_finite());
+        let (reward, terminated, success) = if unstable {
+            (0.0, false, false)
+        } else {
+            self.reward(z)
+        };
         self.prev_obj_z = z;
         self.write_obs(obs);
         let truncated = !terminated && (unstable || self.t >= self.task.steps);
@@ -395,5 +446,8 @@ impl Env for GraspEnv {
 
 /// Name of the output that applies `op` to `actuator` (scripted controllers).
 pub fn output_for(layout: &Layout, actuator: &str, op: &str) -> Option<usize> {
-    layout.outputs.iter().position(|o| split_output(o) == Some((actuator, op)))
+    layout
+        .outputs
+        .iter()
+        .position(|o| split_output(o) == Some((actuator, op)))
 }

@@ -6,19 +6,33 @@ use std::sync::Arc;
 
 /// Step the `+` op of each actuator in `close` in turn for `close_steps` steps, then the
 /// arm's `+` until the episode ends. Returns the last outcome and the steps taken.
-pub fn close_then_lift(env: &mut GraspEnv, close: &[String], close_steps: usize) -> Result<(StepOutcome, usize), EnvError> {
+pub fn close_then_lift(
+    env: &mut GraspEnv,
+    close: &[String],
+    close_steps: usize,
+) -> Result<(StepOutcome, usize), EnvError> {
     let l = env.layout().clone();
     let find = |name: String| {
         l.output_index(&name)
             .ok_or_else(|| EnvError::Other(format!("no output `{name}` in the layout")))
     };
-    let close: Vec<usize> = close.iter().map(|a| find(format!("{a}:+"))).collect::<Result<_, _>>()?;
-    let up = find(format!("{}:+", l.actuators().last().cloned().unwrap_or_default()))?;
+    let close: Vec<usize> = close
+        .iter()
+        .map(|a| find(format!("{a}:+")))
+        .collect::<Result<_, _>>()?;
+    let up = find(format!(
+        "{}:+",
+        l.actuators().last().cloned().unwrap_or_default()
+    ))?;
     let mut obs = vec![0.0; l.n_inputs()];
     env.reset(&mut obs)?;
     let mut t = 0;
     loop {
-        let a = if t < close_steps && !close.is_empty() { close[t % close.len()] } else { up };
+        let a = if t < close_steps && !close.is_empty() {
+            close[t % close.len()]
+        } else {
+            up
+        };
         let o = env.step(&[a], &mut obs)?;
         t += 1;
         if o.done() {
@@ -28,14 +42,22 @@ pub fn close_then_lift(env: &mut GraspEnv, close: &[String], close_steps: usize)
 }
 
 /// The hand's own scripted check (its yaml `check:` section) on a fresh env.
-pub fn hand_check(hand: &Hand, seed: u64) -> Result<(GraspEnv, StepOutcome, usize), super::grasp::BuildError> {
+pub fn hand_check(
+    hand: &Hand,
+    seed: u64,
+) -> Result<(GraspEnv, StepOutcome, usize), super::grasp::BuildError> {
     let model = Arc::new(hand.load_model()?);
     hand_check_with(hand, model, seed)
 }
 
-pub fn hand_check_with(hand: &Hand, model: Arc<Model>, seed: u64) -> Result<(GraspEnv, StepOutcome, usize), super::grasp::BuildError> {
+pub fn hand_check_with(
+    hand: &Hand,
+    model: Arc<Model>,
+    seed: u64,
+) -> Result<(GraspEnv, StepOutcome, usize), super::grasp::BuildError> {
     let c = &hand.spec.check;
     let mut env = GraspEnv::new(hand, model, &c.fingers, &c.task, seed)?;
-    let (o, t) = close_then_lift(&mut env, &c.close, c.close_steps).map_err(|e| super::grasp::BuildError::Task(e.to_string()))?;
+    let (o, t) = close_then_lift(&mut env, &c.close, c.close_steps)
+        .map_err(|e| super::grasp::BuildError::Task(e.to_string()))?;
     Ok((env, o, t))
 }

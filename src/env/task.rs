@@ -57,7 +57,13 @@ pub enum Shape {
 }
 
 impl Shape {
-    pub const ALL: [Shape; 5] = [Shape::Sphere, Shape::Cube, Shape::Ellipsoid, Shape::Cuboid, Shape::Cylinder];
+    pub const ALL: [Shape; 5] = [
+        Shape::Sphere,
+        Shape::Cube,
+        Shape::Ellipsoid,
+        Shape::Cuboid,
+        Shape::Cylinder,
+    ];
     pub fn name(&self) -> &'static str {
         match self {
             Shape::Sphere => "sphere",
@@ -95,8 +101,19 @@ impl ObjectSpec {
     pub fn label(&self) -> String {
         match self {
             ObjectSpec::Shape(s) => s.name().to_string(),
-            ObjectSpec::Sized { shape, size: Some(sz), .. } => {
-                format!("{}[{}]", shape.name(), sz.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(","))
+            ObjectSpec::Sized {
+                shape,
+                size: Some(sz),
+                ..
+            } => {
+                format!(
+                    "{}[{}]",
+                    shape.name(),
+                    sz.iter()
+                        .map(|v| format!("{v}"))
+                        .collect::<Vec<_>>()
+                        .join(",")
+                )
             }
             ObjectSpec::Sized { shape, .. } => shape.name().to_string(),
         }
@@ -144,7 +161,10 @@ pub struct TouchOptions {
 
 impl Default for TouchOptions {
     fn default() -> Self {
-        TouchOptions { clip: 20.0, binary: false }
+        TouchOptions {
+            clip: 20.0,
+            binary: false,
+        }
     }
 }
 
@@ -161,7 +181,11 @@ pub struct Shaking {
 
 impl Default for Shaking {
     fn default() -> Self {
-        Shaking { amplitude: 0.005, above: 0.1, hold_steps: 50 }
+        Shaking {
+            amplitude: 0.005,
+            above: 0.1,
+            hold_steps: 50,
+        }
     }
 }
 
@@ -231,8 +255,12 @@ impl Task {
         if self.ops != 2 && self.ops != 3 {
             return Err(format!("{}: must be 2 or 3 (got {})", k("ops"), self.ops));
         }
-        if !(self.touch.clip > 0.0) {
-            return Err(format!("{}: must be > 0 (got {})", k("touch.clip"), self.touch.clip));
+        if self.touch.clip.is_nan() || self.touch.clip <= 0.0 {
+            return Err(format!(
+                "{}: must be > 0 (got {})",
+                k("touch.clip"),
+                self.touch.clip
+            ));
         }
         if self.placement_radius < 0.0 || !self.placement_radius.is_finite() {
             return Err(format!("{}: must be >= 0", k("placement_radius")));
@@ -242,7 +270,12 @@ impl Task {
             return Err(format!("{}: empty list of objects", k("object")));
         }
         for o in &opts {
-            if let ObjectSpec::Sized { shape, size: Some(sz), density } = o {
+            if let ObjectSpec::Sized {
+                shape,
+                size: Some(sz),
+                density,
+            } = o
+            {
                 let want = match shape {
                     Shape::Sphere | Shape::Cube => 1,
                     Shape::Cylinder => 2,
@@ -260,7 +293,7 @@ impl Task {
                     return Err(format!("{}: sizes must be positive", k("object.size")));
                 }
                 if let Some(d) = density {
-                    if !(*d > 0.0) {
+                    if d.is_nan() || *d <= 0.0 {
                         return Err(format!("{}: must be positive", k("object.density")));
                     }
                 }
@@ -275,7 +308,10 @@ impl Task {
         }
         if let Some(s) = &self.shaking {
             if s.amplitude < 0.0 || s.hold_steps == 0 {
-                return Err(format!("{}: amplitude >= 0 and hold_steps >= 1", k("shaking")));
+                return Err(format!(
+                    "{}: amplitude >= 0 and hold_steps >= 1",
+                    k("shaking")
+                ));
             }
         }
         Ok(())

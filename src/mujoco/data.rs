@@ -219,7 +219,10 @@ impl Data {
         }
         if !value.is_finite() {
             return Err(MjError::BadControl {
-                actuator: self.model.name(ObjKind::Actuator, a).unwrap_or_else(|| a.to_string()),
+                actuator: self
+                    .model
+                    .name(ObjKind::Actuator, a)
+                    .unwrap_or_else(|| a.to_string()),
                 value,
             });
         }

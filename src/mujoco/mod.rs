@@ -137,7 +137,11 @@ mod tests {
     #[test]
     fn version_matches_headers() {
         init().unwrap();
-        assert!(version_string().starts_with("2.2.2"), "{}", version_string());
+        assert!(
+            version_string().starts_with("2.2.2"),
+            "{}",
+            version_string()
+        );
     }
 
     #[test]
@@ -147,7 +151,10 @@ mod tests {
         assert_eq!(m.id(ObjKind::Joint, "hinge").unwrap(), 0);
         assert_eq!(m.id(ObjKind::Geom, "bob").unwrap(), 0);
         assert_eq!(m.name(ObjKind::Actuator, 0).as_deref(), Some("m"));
-        assert!(matches!(m.id(ObjKind::Body, "nope"), Err(MjError::UnknownName { .. })));
+        assert!(matches!(
+            m.id(ObjKind::Body, "nope"),
+            Err(MjError::UnknownName { .. })
+        ));
     }
 
     #[test]
@@ -172,9 +179,18 @@ mod tests {
         d1.model_mut()
             .set_geom_shape(0, GeomShape::Sphere { radius: 0.1 }, Some(1000.0))
             .unwrap();
-        assert_eq!(d1.model().geom_shape(0), Some(GeomShape::Sphere { radius: 0.1 }));
-        assert_eq!(d2.model().geom_shape(0), Some(GeomShape::Sphere { radius: 0.05 }));
-        assert!((d1.model().body_mass(1) - 1000.0 * GeomShape::Sphere { radius: 0.1 }.volume()).abs() < 1e-9);
+        assert_eq!(
+            d1.model().geom_shape(0),
+            Some(GeomShape::Sphere { radius: 0.1 })
+        );
+        assert_eq!(
+            d2.model().geom_shape(0),
+            Some(GeomShape::Sphere { radius: 0.05 })
+        );
+        assert!(
+            (d1.model().body_mass(1) - 1000.0 * GeomShape::Sphere { radius: 0.1 }.volume()).abs()
+                < 1e-9
+        );
     }
 
     #[test]
@@ -201,7 +217,9 @@ mod tests {
           </worldbody></mujoco>"#;
         let m = Arc::new(Model::from_xml_str(xml).unwrap());
         let mut d = Data::new(m).unwrap();
-        let err = (0..1000).find_map(|_| d.step().err()).expect("the stack overflows");
+        let err = (0..1000)
+            .find_map(|_| d.step().err())
+            .expect("the stack overflows");
         assert_eq!(err, MjError::Fatal("Stack overflow".into()));
         assert_eq!(d.step().unwrap_err(), MjError::Poisoned);
         d.reset().unwrap();

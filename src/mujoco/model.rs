@@ -46,28 +46,50 @@ impl fmt::Display for ObjKind {
 /// A primitive geom shape with MuJoCo's size convention (half-sizes / radii).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum GeomShape {
-    Sphere { radius: f64 },
+    Sphere {
+        radius: f64,
+    },
     /// Half-extents.
-    Box { half: [f64; 3] },
+    Box {
+        half: [f64; 3],
+    },
     /// Semi-axes.
-    Ellipsoid { radii: [f64; 3] },
+    Ellipsoid {
+        radii: [f64; 3],
+    },
     /// Radius and half-height.
-    Cylinder { radius: f64, half_height: f64 },
-    Capsule { radius: f64, half_height: f64 },
+    Cylinder {
+        radius: f64,
+        half_height: f64,
+    },
+    Capsule {
+        radius: f64,
+        half_height: f64,
+    },
 }
 
 impl GeomShape {
     fn raw(&self) -> (c_int, [f64; 3]) {
         match *self {
-            GeomShape::Sphere { radius } => (ffi::mjtGeom__mjGEOM_SPHERE as c_int, [radius, 0.0, 0.0]),
+            GeomShape::Sphere { radius } => {
+                (ffi::mjtGeom__mjGEOM_SPHERE as c_int, [radius, 0.0, 0.0])
+            }
             GeomShape::Box { half } => (ffi::mjtGeom__mjGEOM_BOX as c_int, half),
             GeomShape::Ellipsoid { radii } => (ffi::mjtGeom__mjGEOM_ELLIPSOID as c_int, radii),
-            GeomShape::Cylinder { radius, half_height } => {
-                (ffi::mjtGeom__mjGEOM_CYLINDER as c_int, [radius, half_height, 0.0])
-            }
-            GeomShape::Capsule { radius, half_height } => {
-                (ffi::mjtGeom__mjGEOM_CAPSULE as c_int, [radius, half_height, 0.0])
-            }
+            GeomShape::Cylinder {
+                radius,
+                half_height,
+            } => (
+                ffi::mjtGeom__mjGEOM_CYLINDER as c_int,
+                [radius, half_height, 0.0],
+            ),
+            GeomShape::Capsule {
+                radius,
+                half_height,
+            } => (
+                ffi::mjtGeom__mjGEOM_CAPSULE as c_int,
+                [radius, half_height, 0.0],
+            ),
         }
     }
 
@@ -75,10 +97,18 @@ impl GeomShape {
     pub fn bounding_radius(&self) -> f64 {
         match *self {
             GeomShape::Sphere { radius } => radius,
-            GeomShape::Box { half } => (half[0] * half[0] + half[1] * half[1] + half[2] * half[2]).sqrt(),
+            GeomShape::Box { half } => {
+                (half[0] * half[0] + half[1] * half[1] + half[2] * half[2]).sqrt()
+            }
             GeomShape::Ellipsoid { radii } => radii[0].max(radii[1]).max(radii[2]),
-            GeomShape::Cylinder { radius, half_height } => (radius * radius + half_height * half_height).sqrt(),
-            GeomShape::Capsule { radius, half_height } => radius + half_height,
+            GeomShape::Cylinder {
+                radius,
+                half_height,
+            } => (radius * radius + half_height * half_height).sqrt(),
+            GeomShape::Capsule {
+                radius,
+                half_height,
+            } => radius + half_height,
         }
     }
 
@@ -89,7 +119,10 @@ impl GeomShape {
             GeomShape::Box { half } => half[2],
             GeomShape::Ellipsoid { radii } => radii[2],
             GeomShape::Cylinder { half_height, .. } => half_height,
-            GeomShape::Capsule { radius, half_height } => radius + half_height,
+            GeomShape::Capsule {
+                radius,
+                half_height,
+            } => radius + half_height,
         }
     }
 
@@ -100,10 +133,14 @@ impl GeomShape {
             GeomShape::Sphere { radius } => 4.0 / 3.0 * PI * radius.powi(3),
             GeomShape::Box { half } => 8.0 * half[0] * half[1] * half[2],
             GeomShape::Ellipsoid { radii } => 4.0 / 3.0 * PI * radii[0] * radii[1] * radii[2],
-            GeomShape::Cylinder { radius, half_height } => PI * radius * radius * 2.0 * half_height,
-            GeomShape::Capsule { radius, half_height } => {
-                PI * radius * radius * 2.0 * half_height + 4.0 / 3.0 * PI * radius.powi(3)
-            }
+            GeomShape::Cylinder {
+                radius,
+                half_height,
+            } => PI * radius * radius * 2.0 * half_height,
+            GeomShape::Capsule {
+                radius,
+                half_height,
+            } => PI * radius * radius * 2.0 * half_height + 4.0 / 3.0 * PI * radius.powi(3),
         }
     }
 
@@ -113,13 +150,25 @@ impl GeomShape {
             GeomShape::Sphere { radius } => [0.4 * m * radius * radius; 3],
             GeomShape::Box { half: [a, b, c] } => {
                 let (x, y, z) = (2.0 * a, 2.0 * b, 2.0 * c);
-                [m * (y * y + z * z) / 12.0, m * (x * x + z * z) / 12.0, m * (x * x + y * y) / 12.0]
+                [
+                    m * (y * y + z * z) / 12.0,
+                    m * (x * x + z * z) / 12.0,
+                    m * (x * x + y * y) / 12.0,
+                ]
             }
-            GeomShape::Ellipsoid { radii: [a, b, c] } => {
-                [m * (b * b + c * c) / 5.0, m * (a * a + c * c) / 5.0, m * (a * a + b * b) / 5.0]
+            GeomShape::Ellipsoid { radii: [a, b, c] } => [
+                m * (b * b + c * c) / 5.0,
+                m * (a * a + c * c) / 5.0,
+                m * (a * a + b * b) / 5.0,
+            ],
+            GeomShape::Cylinder {
+                radius: r,
+                half_height: h,
             }
-            GeomShape::Cylinder { radius: r, half_height: h }
-            | GeomShape::Capsule { radius: r, half_height: h } => {
+            | GeomShape::Capsule {
+                radius: r,
+                half_height: h,
+            } => {
                 let l = 2.0 * h;
                 let side = m * (3.0 * r * r + l * l) / 12.0;
                 [side, side, 0.5 * m * r * r]
@@ -151,9 +200,9 @@ impl Clone for Model {
         let mut out: *mut ffi::mjModel = std::ptr::null_mut();
         // SAFETY: `self.ptr` is a valid model; the shim catches MuJoCo fatal errors.
         let rc = unsafe { super::cur_copy_model(self.ptr.as_ptr(), &mut out) };
-        let ptr = NonNull::new(out).filter(|_| rc == 0).unwrap_or_else(|| {
-            panic!("MuJoCo could not copy a model: {}", super::last_error())
-        });
+        let ptr = NonNull::new(out)
+            .filter(|_| rc == 0)
+            .unwrap_or_else(|| panic!("MuJoCo could not copy a model: {}", super::last_error()));
         Model { ptr }
     }
 }
@@ -186,10 +235,11 @@ impl Model {
                 path: path.display().to_string(),
             });
         }
-        let c_path = CString::new(path.to_string_lossy().as_bytes()).map_err(|_| MjError::Load {
-            source_name: path.display().to_string(),
-            message: "path contains a NUL byte".into(),
-        })?;
+        let c_path =
+            CString::new(path.to_string_lossy().as_bytes()).map_err(|_| MjError::Load {
+                source_name: path.display().to_string(),
+                message: "path contains a NUL byte".into(),
+            })?;
         load(&c_path, std::ptr::null(), &path.display().to_string())
     }
 
@@ -215,7 +265,18 @@ impl Model {
         unsafe { self.ptr.as_mut() }
     }
 
-    count!(nq, nv, nu, njnt, nbody, ngeom, nsite, nsensor, nsensordata, neq);
+    count!(
+        nq,
+        nv,
+        nu,
+        njnt,
+        nbody,
+        ngeom,
+        nsite,
+        nsensor,
+        nsensordata,
+        neq
+    );
 
     /// Simulation time step in seconds.
     pub fn timestep(&self) -> f64 {
@@ -271,7 +332,9 @@ impl Model {
 
     /// All names of one kind, in id order (unnamed objects are skipped).
     pub fn names(&self, kind: ObjKind) -> Vec<String> {
-        (0..self.count_of(kind)).filter_map(|i| self.name(kind, i)).collect()
+        (0..self.count_of(kind))
+            .filter_map(|i| self.name(kind, i))
+            .collect()
     }
 
     fn slice<T>(&self, p: *const T, len: usize) -> &[T] {
@@ -331,7 +394,12 @@ impl Model {
     }
 
     /// Set body `b`'s position (relative to its parent) and orientation quaternion.
-    pub fn set_body_pose(&mut self, b: usize, pos: [f64; 3], quat: [f64; 4]) -> Result<(), MjError> {
+    pub fn set_body_pose(
+        &mut self,
+        b: usize,
+        pos: [f64; 3],
+        quat: [f64; 4],
+    ) -> Result<(), MjError> {
         self.check(ObjKind::Body, b)?;
         let n = self.nbody();
         let pos_p = self.raw().body_pos;
@@ -349,13 +417,23 @@ impl Model {
         Some(if t == ffi::mjtGeom__mjGEOM_SPHERE {
             GeomShape::Sphere { radius: s[0] }
         } else if t == ffi::mjtGeom__mjGEOM_BOX {
-            GeomShape::Box { half: [s[0], s[1], s[2]] }
+            GeomShape::Box {
+                half: [s[0], s[1], s[2]],
+            }
         } else if t == ffi::mjtGeom__mjGEOM_ELLIPSOID {
-            GeomShape::Ellipsoid { radii: [s[0], s[1], s[2]] }
+            GeomShape::Ellipsoid {
+                radii: [s[0], s[1], s[2]],
+            }
         } else if t == ffi::mjtGeom__mjGEOM_CYLINDER {
-            GeomShape::Cylinder { radius: s[0], half_height: s[1] }
+            GeomShape::Cylinder {
+                radius: s[0],
+                half_height: s[1],
+            }
         } else if t == ffi::mjtGeom__mjGEOM_CAPSULE {
-            GeomShape::Capsule { radius: s[0], half_height: s[1] }
+            GeomShape::Capsule {
+                radius: s[0],
+                half_height: s[1],
+            }
         } else {
             return None;
         })
@@ -365,7 +443,12 @@ impl Model {
     /// If `density` is given, the mass and diagonal inertia of the geom's body are set as
     /// for a solid of that shape (the body must hold only this geom). Call
     /// `Data::set_const` afterwards so derived quantities follow.
-    pub fn set_geom_shape(&mut self, g: usize, shape: GeomShape, density: Option<f64>) -> Result<(), MjError> {
+    pub fn set_geom_shape(
+        &mut self,
+        g: usize,
+        shape: GeomShape,
+        density: Option<f64>,
+    ) -> Result<(), MjError> {
         self.check(ObjKind::Geom, g)?;
         let n = self.ngeom();
         let (t, size) = shape.raw();
@@ -405,7 +488,15 @@ fn load(filename: &CStr, vfs: *const ffi::mjVFS, source_name: &str) -> Result<Mo
     let mut out: *mut ffi::mjModel = std::ptr::null_mut();
     // SAFETY: `filename` is NUL-terminated, `vfs` is null or a valid VFS that outlives the
     // call, `err` has the size we pass. The shim catches fatal errors.
-    let rc = unsafe { super::cur_load_xml(filename.as_ptr(), vfs, err.as_mut_ptr(), err.len() as c_int, &mut out) };
+    let rc = unsafe {
+        super::cur_load_xml(
+            filename.as_ptr(),
+            vfs,
+            err.as_mut_ptr(),
+            err.len() as c_int,
+            &mut out,
+        )
+    };
     if rc != 0 {
         return Err(MjError::Load {
             source_name: source_name.to_string(),
@@ -416,7 +507,10 @@ fn load(filename: &CStr, vfs: *const ffi::mjVFS, source_name: &str) -> Result<Mo
         Some(ptr) => Ok(Model { ptr }),
         None => {
             // SAFETY: MuJoCo NUL-terminates the message within the buffer size we gave.
-            let message = unsafe { CStr::from_ptr(err.as_ptr()) }.to_string_lossy().trim().to_string();
+            let message = unsafe { CStr::from_ptr(err.as_ptr()) }
+                .to_string_lossy()
+                .trim()
+                .to_string();
             Err(MjError::Load {
                 source_name: source_name.to_string(),
                 message,
@@ -446,9 +540,12 @@ impl Vfs {
         // SAFETY: `vfs.ptr` points to a zeroed mjVFS we own; the name is NUL-terminated.
         unsafe {
             ffi::mj_defaultVFS(vfs.ptr.as_ptr());
-            let rc = ffi::mj_makeEmptyFileVFS(vfs.ptr.as_ptr(), c_name.as_ptr(), bytes.len() as c_int);
+            let rc =
+                ffi::mj_makeEmptyFileVFS(vfs.ptr.as_ptr(), c_name.as_ptr(), bytes.len() as c_int);
             if rc != 0 {
-                return Err(load_err("could not create a virtual file for the XML string"));
+                return Err(load_err(
+                    "could not create a virtual file for the XML string",
+                ));
             }
             let v = vfs.ptr.as_ptr();
             let idx = ((*v).nfile - 1) as usize;
@@ -468,7 +565,10 @@ impl Drop for Vfs {
         // SAFETY: frees the file buffers MuJoCo allocated, then our own allocation, once.
         unsafe {
             ffi::mj_deleteVFS(self.ptr.as_ptr());
-            std::alloc::dealloc(self.ptr.as_ptr() as *mut u8, std::alloc::Layout::new::<ffi::mjVFS>());
+            std::alloc::dealloc(
+                self.ptr.as_ptr() as *mut u8,
+                std::alloc::Layout::new::<ffi::mjVFS>(),
+            );
         }
     }
 }

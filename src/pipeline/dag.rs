@@ -19,7 +19,11 @@ impl Graph {
             idx.insert(n.clone(), g.add_node(n.clone()));
         }
         for (n, s) in spec.stages.iter() {
-            let deps = s.from.iter().chain(s.graft.as_ref().map(|x| &x.from)).chain(&s.after);
+            let deps = s
+                .from
+                .iter()
+                .chain(s.graft.as_ref().map(|x| &x.from))
+                .chain(&s.after);
             for d in deps {
                 if let (Some(&a), Some(&b)) = (idx.get(d), idx.get(n)) {
                     g.add_edge(a, b, ());
@@ -62,13 +66,23 @@ impl Graph {
                 self.order_cycle(&names)
             })
             .collect();
-        cycles.sort_by_key(|c| self.order.iter().position(|n| *n == c[0]).unwrap_or(usize::MAX));
+        cycles.sort_by_key(|c| {
+            self.order
+                .iter()
+                .position(|n| *n == c[0])
+                .unwrap_or(usize::MAX)
+        });
         cycles.into_iter().next()
     }
 
     /// Walk the cycle from its earliest stage along the edges.
     fn order_cycle(&self, members: &[String]) -> Vec<String> {
-        let start = self.order.iter().find(|n| members.contains(n)).cloned().unwrap_or_else(|| members[0].clone());
+        let start = self
+            .order
+            .iter()
+            .find(|n| members.contains(n))
+            .cloned()
+            .unwrap_or_else(|| members[0].clone());
         let mut out = vec![start.clone()];
         let mut cur = start;
         while out.len() < members.len() {

@@ -28,27 +28,48 @@ pub struct EvalReport {
 }
 
 /// Evaluate greedily for `episodes` episodes on `task` (None: the checkpoint's own).
-pub fn evaluate(path: &Path, task: Option<Task>, overrides: impl FnOnce(&mut Task), episodes: u64, seed: u64, n_envs: usize) -> anyhow::Result<EvalReport> {
+pub fn evaluate(
+    path: &Path,
+    task: Option<Task>,
+    overrides: impl FnOnce(&mut Task),
+    episodes: u64,
+    seed: u64,
+    n_envs: usize,
+) -> anyhow::Result<EvalReport> {
     let ck = Checkpoint::load(path).map_err(crate::commands::bad_input)?;
     let hand = Hand::by_name(&ck.meta.hand).map_err(crate::commands::bad_input)?;
     let mut task = match task {
         Some(t) => t,
         None => match &ck.meta.task {
-            Some(v) => serde_json::from_value(v.clone()).map_err(|e| crate::commands::bad_input(format!("{}: stored task does not parse: {e}", path.display())))?,
+            Some(v) => serde_json::from_value(v.clone()).map_err(|e| {
+                crate::commands::bad_input(format!(
+                    "{}: stored task does not parse: {e}",
+                    path.display()
+                ))
+            })?,
             None => Task::default(),
         },
     };
     overrides(&mut task);
     task.validate("task.").map_err(crate::commands::bad_input)?;
-    let mut cfg: AgentConfig = ck.meta.agent.clone().and_then(|v| serde_json::from_value(v).ok()).unwrap_or_default();
+    let mut cfg: AgentConfig = ck
+        .meta
+        .agent
+        .clone()
+        .and_then(|v| serde_json::from_value(v).ok())
+        .unwrap_or_default();
     cfg.hidden = ck.meta.hidden.clone();
     // Acting only: a tiny replay memory is enough.
     cfg.replay.capacity = cfg.batch.max(1);
     let layout = ck.meta.layout.clone();
     let mut agent = super::nets::agent_from(&ck, cfg, layout.clone(), seed, false)?;
-    let mut envs = super::runner::build_envs(&hand, &ck.meta.fingers, &task, n_envs.max(1), seed, 0)?;
+    let mut envs =
+        super::runner::build_envs(&hand, &ck.meta.fingers, &task, n_envs.max(1), seed, 0)?;
     if envs[0].layout() != &layout {
-        return Err(crate::commands::bad_input(format!("{}: the task's layout differs from the checkpoint's (ops or touch_only changed)", path.display())));
+        return Err(crate::commands::bad_input(format!(
+            "{}: the task's layout differs from the checkpoint's (ops or touch_only changed)",
+            path.display()
+        )));
     }
     let n_in = layout.n_inputs();
     let k = envs.len();
@@ -83,12 +104,19 @@ pub fn evaluate(path: &Path, task: Option<Task>, overrides: impl FnOnce(&mut Tas
         if active.is_empty() {
             break;
         }
-        let batch: Vec<f32> = active.iter().flat_map(|&i| obs[i * n_in..(i + 1) * n_in].iter().copied()).collect();
+        let batch: Vec<f32> = active
+            .iter()
+            .flat_map(|&i| obs[i * n_in..(i + 1) * n_in].iter().copied())
+            .collect();
         let acted = agent.act(&batch, None);
         let results: Vec<_> = if active.len() == k {
             step_all(&mut envs, &acted.actions, &mut next, k.min(2))
         } else {
-            active.iter().zip(&acted.actions).map(|(&i, a)| envs[i].step(a, &mut next[i * n_in..(i + 1) * n_in])).collect()
+            active
+                .iter()
+                .zip(&acted.actions)
+                .map(|(&i, a)| envs[i].step(a, &mut next[i * n_in..(i + 1) * n_in]))
+                .collect()
         };
         for (&i, r) in active.iter().zip(results) {
             let out = r?;
@@ -132,11 +160,22 @@ pub fn render(r: &EvalReport) -> String {
         100.0 * r.success_rate,
         r.mean_reward,
         r.mean_length,
-        if r.unstable > 0 { format!(", {} unstable episodes", r.unstable) } else { String::new() }
+        if r.unstable > 0 {
+            format!(", {} unstable episodes", r.unstable)
+        } else {
+            String::new()
+        }
     );
     let mut t = crate::inspect::Table::new(&["object", "episodes", "success"]);
     for (k, v) in &r.per_object {
-        t.row(vec![k.clone(), v.episodes.to_string(), format!("{:.1}%", 100.0 * v.successes as f64 / v.episodes.max(1) as f64)]);
+        t.row(vec![
+            k.clone(),
+            v.episodes.to_string(),
+            format!(
+                "{:.1}%",
+                100.0 * v.successes as f64 / v.episodes.max(1) as f64
+            ),
+        ]);
     }
     s.push_str(&t.render("  "));
     s.push('\n');

@@ -57,7 +57,12 @@ impl Lock {
             return Ok(Lock::default());
         }
         let text = std::fs::read_to_string(path)?;
-        serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: unreadable lock file ({e}); move it away to rebuild every stage", path.display()))
+        serde_json::from_str(&text).map_err(|e| {
+            anyhow::anyhow!(
+                "{}: unreadable lock file ({e}); move it away to rebuild every stage",
+                path.display()
+            )
+        })
     }
 
     pub fn save(&self, path: &Path) -> anyhow::Result<()> {

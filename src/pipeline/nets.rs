@@ -36,22 +36,41 @@ pub fn to_checkpoint(agent: &Agent, mut meta: Metadata, next_episode: u64) -> Ch
 
 /// Rebuild an agent. `exact`: also restore Adam, RNG and counters (resume); otherwise
 /// the online weights seed both networks and Adam starts fresh (a new stage).
-pub fn agent_from(ck: &Checkpoint, cfg: AgentConfig, layout: Layout, seed: u64, exact: bool) -> anyhow::Result<Agent> {
+pub fn agent_from(
+    ck: &Checkpoint,
+    cfg: AgentConfig,
+    layout: Layout,
+    seed: u64,
+    exact: bool,
+) -> anyhow::Result<Agent> {
     let mut named: Vec<(String, Vec<usize>, Vec<f32>)> = Vec::new();
     for (k, t) in &ck.tensors {
         if k.starts_with("q.") {
             named.push((k.clone(), t.shape.clone(), t.data.clone()));
             if !exact || !ck.has("target") {
-                named.push((k.replacen("q.", "target.", 1), t.shape.clone(), t.data.clone()));
+                named.push((
+                    k.replacen("q.", "target.", 1),
+                    t.shape.clone(),
+                    t.data.clone(),
+                ));
             }
         } else if exact && (k.starts_with("target.") || k.starts_with("adam.")) {
             named.push((k.clone(), t.shape.clone(), t.data.clone()));
         }
     }
-    let step = if exact { ck.meta.adam_step.unwrap_or(0) } else { 0 };
+    let step = if exact {
+        ck.meta.adam_step.unwrap_or(0)
+    } else {
+        0
+    };
     let mut agent = Agent::from_tensors(cfg, layout, &named, step, seed)?;
     if exact {
-        if let Some(r) = ck.meta.resume.clone().and_then(|v| serde_json::from_value::<ResumeState>(v).ok()) {
+        if let Some(r) = ck
+            .meta
+            .resume
+            .clone()
+            .and_then(|v| serde_json::from_value::<ResumeState>(v).ok())
+        {
             agent.set_rng(r.rng);
             agent.set_counters(r.counters);
         }

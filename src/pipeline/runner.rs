@@ -109,7 +109,9 @@ pub struct Planned {
 }
 
 fn sha(v: &impl serde::Serialize) -> String {
-    hex(&Sha256::digest(serde_json::to_vec(v).expect("serialisable")))
+    hex(&Sha256::digest(
+        serde_json::to_vec(v).expect("serialisable"),
+    ))
 }
 
 fn hand_hash(cur: &Curriculum) -> String {
@@ -132,12 +134,22 @@ pub fn deps(s: &Stage) -> Vec<String> {
 }
 
 fn topo(cur: &Curriculum) -> Vec<String> {
-    let g = super::dag::Graph::from_deps(&cur.stages.iter().map(|s| (s.name.clone(), deps(s))).collect::<Vec<_>>());
+    let g = super::dag::Graph::from_deps(
+        &cur.stages
+            .iter()
+            .map(|s| (s.name.clone(), deps(s)))
+            .collect::<Vec<_>>(),
+    );
     g.topo_order()
 }
 
 fn descendants(cur: &Curriculum, name: &str) -> BTreeSet<String> {
-    let g = super::dag::Graph::from_deps(&cur.stages.iter().map(|s| (s.name.clone(), deps(s))).collect::<Vec<_>>());
+    let g = super::dag::Graph::from_deps(
+        &cur.stages
+            .iter()
+            .map(|s| (s.name.clone(), deps(s)))
+            .collect::<Vec<_>>(),
+    );
     g.descendants(name).into_iter().collect()
 }
 
@@ -148,7 +160,11 @@ pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<
             return Err(crate::commands::bad_input(format!(
                 "{}: no stage `{s}` (stages: {})",
                 cur.path.display(),
-                cur.stages.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", ")
+                cur.stages
+                    .iter()
+                    .map(|s| s.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )));
         }
     }
@@ -190,7 +206,9 @@ pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<
             match status_of(&d) {
                 Some(Status::WouldRun(_)) => reason = Some(Reason::ParentRerun(d.clone())),
                 Some(Status::Blocked(p)) => blocked = Some(p),
-                Some(Status::UpToDate(Outcome::UntilNotMet)) if !opts.keep_going => blocked = Some(d.clone()),
+                Some(Status::UpToDate(Outcome::UntilNotMet)) if !opts.keep_going => {
+                    blocked = Some(d.clone())
+                }
                 _ => {}
             }
         }
@@ -210,7 +228,8 @@ pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<
                     } else if file_hash(&fin).ok() != e.checkpoint_hash {
                         Some(Reason::CheckpointModified)
                     } else if s.parent.as_ref().is_some_and(|p| {
-                        file_hash(&stage_dir(cur, &opts.root, p).join("final.safetensors")).ok() != e.parent_checkpoint_hash
+                        file_hash(&stage_dir(cur, &opts.root, p).join("final.safetensors")).ok()
+                            != e.parent_checkpoint_hash
                     }) {
                         Some(Reason::ParentCheckpointChanged)
                     } else {
@@ -225,7 +244,10 @@ pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<
             (Some(r), None) if in_selection => Status::WouldRun(r),
             (Some(r), _) => {
                 // Not selected but out of date: fine unless a selected stage needs it.
-                let needed = selected.as_ref().is_some_and(|sel| sel.iter().any(|x| cur.stage(x).is_some_and(|st| deps(st).contains(name))));
+                let needed = selected.as_ref().is_some_and(|sel| {
+                    sel.iter()
+                        .any(|x| cur.stage(x).is_some_and(|st| deps(st).contains(name)))
+                });
                 if needed {
                     return Err(crate::commands::bad_input(format!(
                         "stage `{name}` is not up to date ({r}) but a selected stage needs it; run it first or drop --only/--from"
@@ -307,7 +329,10 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
             _ => {}
         }
     }
-    let to_run: Vec<&Planned> = planned.iter().filter(|p| matches!(p.status, Status::WouldRun(_))).collect();
+    let to_run: Vec<&Planned> = planned
+        .iter()
+        .filter(|p| matches!(p.status, Status::WouldRun(_)))
+        .collect();
     for p in &planned {
         println!("  {:<24} {}", p.name, p.status);
     }
@@ -325,11 +350,19 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
         opts,
         lock: Mutex::new(lock),
         lock_path,
-        multi: MultiProgress::with_draw_target(if tty { indicatif::ProgressDrawTarget::stderr() } else { indicatif::ProgressDrawTarget::hidden() }),
+        multi: MultiProgress::with_draw_target(if tty {
+            indicatif::ProgressDrawTarget::stderr()
+        } else {
+            indicatif::ProgressDrawTarget::hidden()
+        }),
         tty,
     };
     let overall = shared.multi.add(ProgressBar::new(to_run.len() as u64));
-    overall.set_style(ProgressStyle::with_template("{prefix:.bold} [{bar:30}] {pos}/{len} stages {msg}").expect("template").progress_chars("=> "));
+    overall.set_style(
+        ProgressStyle::with_template("{prefix:.bold} [{bar:30}] {pos}/{len} stages {msg}")
+            .expect("template")
+            .progress_chars("=> "),
+    );
     overall.set_prefix(cur.name.clone());
     let jobs = opts.jobs.max(1);
     let mut pending: Vec<&Planned> = to_run.clone();
@@ -348,13 +381,21 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
                     let p = pending[i];
                     let s = cur.stage(&p.name).expect("stage");
                     let deps_ready = deps(s).iter().all(|d| {
-                        finished.contains_key(d) || !pending.iter().any(|q| &q.name == d) && !running_names.lock().expect("m").contains(d)
+                        finished.contains_key(d)
+                            || !pending.iter().any(|q| &q.name == d)
+                                && !running_names.lock().expect("m").contains(d)
                     });
-                    let dep_failed = deps(s).iter().any(|d| blocked.contains(d) || (finished.get(d) == Some(&Outcome::UntilNotMet) && !opts.keep_going));
+                    let dep_failed = deps(s).iter().any(|d| {
+                        blocked.contains(d)
+                            || (finished.get(d) == Some(&Outcome::UntilNotMet) && !opts.keep_going)
+                    });
                     if dep_failed {
                         blocked.insert(p.name.clone());
                         report.blocked.push(p.name.clone());
-                        shared.log(&format!("{}: blocked (a parent did not reach its `until`)", p.name));
+                        shared.log(&format!(
+                            "{}: blocked (a parent did not reach its `until`)",
+                            p.name
+                        ));
                         pending.remove(i);
                         continue;
                     }
@@ -426,13 +467,27 @@ fn run_stage(sh: &Shared, s: &Stage, p: &Planned) -> anyhow::Result<StageResult>
 }
 
 fn parent_final(sh: &Shared, s: &Stage) -> Option<PathBuf> {
-    s.parent.as_ref().map(|p| stage_dir(sh.cur, &sh.opts.root, p).join("final.safetensors"))
+    s.parent
+        .as_ref()
+        .map(|p| stage_dir(sh.cur, &sh.opts.root, p).join("final.safetensors"))
 }
 
-fn run_graft(sh: &Shared, s: &Stage, p: &Planned, g: &super::spec::GraftSpec, dir: &Path) -> anyhow::Result<StageResult> {
+fn run_graft(
+    sh: &Shared,
+    s: &Stage,
+    p: &Planned,
+    g: &super::spec::GraftSpec,
+    dir: &Path,
+) -> anyhow::Result<StageResult> {
     let t0 = Instant::now();
     let src = parent_final(sh, s).expect("graft has a parent");
-    let parent = Checkpoint::load_expect(&src, &Expect { hand: Some(sh.cur.hand.name()), ..Default::default() })?;
+    let parent = Checkpoint::load_expect(
+        &src,
+        &Expect {
+            hand: Some(sh.cur.hand.name()),
+            ..Default::default()
+        },
+    )?;
     let parent_hash = file_hash(&src)?;
     let plan = crate::surgery::Plan {
         add: g.add.clone(),
@@ -450,8 +505,27 @@ fn run_graft(sh: &Shared, s: &Stage, p: &Planned, g: &super::spec::GraftSpec, di
     ck.meta.created_at = crate::checkpoint::now_rfc3339();
     let fin = dir.join("final.safetensors");
     ck.save(&fin, true)?;
-    let added: Vec<String> = ck.meta.lineage[parent.meta.lineage.len()..].iter().map(|e| format!("{} {}", e.op, e.finger.clone().unwrap_or_else(|| format!("layer {}", e.layer.unwrap_or(0))))).collect();
-    sh.log(&format!("{}: graft {} ({} -> {} inputs, {} -> {} outputs)", s.name, added.join(", "), parent.meta.layout.n_inputs(), ck.meta.layout.n_inputs(), parent.meta.layout.n_outputs(), ck.meta.layout.n_outputs()));
+    let added: Vec<String> = ck.meta.lineage[parent.meta.lineage.len()..]
+        .iter()
+        .map(|e| {
+            format!(
+                "{} {}",
+                e.op,
+                e.finger
+                    .clone()
+                    .unwrap_or_else(|| format!("layer {}", e.layer.unwrap_or(0)))
+            )
+        })
+        .collect();
+    sh.log(&format!(
+        "{}: graft {} ({} -> {} inputs, {} -> {} outputs)",
+        s.name,
+        added.join(", "),
+        parent.meta.layout.n_inputs(),
+        ck.meta.layout.n_inputs(),
+        parent.meta.layout.n_outputs(),
+        ck.meta.layout.n_outputs()
+    ));
     sh.record(
         &s.name,
         Entry {
@@ -473,48 +547,104 @@ fn run_graft(sh: &Shared, s: &Stage, p: &Planned, g: &super::spec::GraftSpec, di
 
 /// Build the stage's envs (each seeded from the stage seed, its index and the first
 /// episode, so a resumed run draws fresh episodes).
-pub fn build_envs(hand: &crate::hand::Hand, fingers: &[String], task: &crate::env::Task, n: usize, seed: u64, first_episode: u64) -> anyhow::Result<Vec<GraspEnv>> {
+pub fn build_envs(
+    hand: &crate::hand::Hand,
+    fingers: &[String],
+    task: &crate::env::Task,
+    n: usize,
+    seed: u64,
+    first_episode: u64,
+) -> anyhow::Result<Vec<GraspEnv>> {
     let model = Arc::new(hand.load_model()?);
     (0..n)
         .map(|i| {
-            let env_seed = seed ^ (0x9e37_79b9_7f4a_7c15u64.wrapping_mul(i as u64 + 1)) ^ first_episode.rotate_left(32);
+            let env_seed = seed
+                ^ (0x9e37_79b9_7f4a_7c15u64.wrapping_mul(i as u64 + 1))
+                ^ first_episode.rotate_left(32);
             GraspEnv::new(hand, model.clone(), fingers, task, env_seed).map_err(anyhow::Error::from)
         })
         .collect()
 }
 
 fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<StageResult> {
-    let StageKind::Train { task, agent: cfg, train, .. } = &s.kind else { unreachable!() };
+    let StageKind::Train {
+        task,
+        agent: cfg,
+        train,
+        ..
+    } = &s.kind
+    else {
+        unreachable!()
+    };
     let t0 = Instant::now();
     let hand = &sh.cur.hand;
-    let layout = hand.layout(&s.fingers, &crate::hand::ObsOptions { touch_only: task.touch_only }, task.ops)?;
+    let layout = hand.layout(
+        &s.fingers,
+        &crate::hand::ObsOptions {
+            touch_only: task.touch_only,
+        },
+        task.ops,
+    )?;
     let latest = dir.join("latest.safetensors");
     let fin = dir.join("final.safetensors");
     let metrics_path = dir.join("metrics.csv");
     let entry = sh.lock.lock().expect("m").stages.get(&s.name).cloned();
-    let want = Expect { layout: Some(&layout), hidden: Some(&s.hidden), hand: Some(hand.name()) };
+    let want = Expect {
+        layout: Some(&layout),
+        hidden: Some(&s.hidden),
+        hand: Some(hand.name()),
+    };
     // Resume an interrupted run of the same stage, or start from the parent / scratch.
-    let resume = matches!(&p.status, Status::WouldRun(super::runner::Reason::Incomplete))
-        && entry.as_ref().is_some_and(|e| e.fingerprint == p.fingerprint)
+    let resume = matches!(
+        &p.status,
+        Status::WouldRun(super::runner::Reason::Incomplete)
+    ) && entry
+        .as_ref()
+        .is_some_and(|e| e.fingerprint == p.fingerprint)
         && latest.exists();
     let (mut agent, mut meta, first_episode, parent_hash) = if resume {
         let ck = Checkpoint::load_expect(&latest, &want)?;
         let first = nets::next_episode(&ck);
         let agent = nets::agent_from(&ck, cfg.clone(), layout.clone(), s.seed, true)?;
-        sh.log(&format!("{}: resuming from latest.safetensors at episode {first}", s.name));
+        sh.log(&format!(
+            "{}: resuming from latest.safetensors at episode {first}",
+            s.name
+        ));
         let ph = entry.and_then(|e| e.parent_checkpoint_hash);
         (agent, ck.meta, first, ph)
     } else if let Some(src) = parent_final(sh, s) {
-        let parent = Checkpoint::load_expect(&src, &Expect { hand: Some(hand.name()), ..Default::default() })?;
+        let parent = Checkpoint::load_expect(
+            &src,
+            &Expect {
+                hand: Some(hand.name()),
+                ..Default::default()
+            },
+        )?;
         let ph = file_hash(&src)?;
-        let grafted = crate::surgery::graft_to_fingers(&parent, hand, &s.fingers, crate::surgery::Init::Copy, &format!("loader {}", s.name), Some(ph.clone()))?;
+        let grafted = crate::surgery::graft_to_fingers(
+            &parent,
+            hand,
+            &s.fingers,
+            crate::surgery::Init::Copy,
+            &format!("loader {}", s.name),
+            Some(ph.clone()),
+        )?;
         if grafted.is_some() {
-            sh.log(&format!("{}: the loader grafted the parent's [{}] to [{}] (init copy)", s.name, parent.meta.fingers.join(", "), s.fingers.join(", ")));
+            sh.log(&format!(
+                "{}: the loader grafted the parent's [{}] to [{}] (init copy)",
+                s.name,
+                parent.meta.fingers.join(", "),
+                s.fingers.join(", ")
+            ));
         }
         let ck = grafted.unwrap_or(parent);
         let diffs = want.diff(&ck.meta);
         if !diffs.is_empty() {
-            anyhow::bail!("{}: parent checkpoint does not fit this stage:\n  {}", src.display(), diffs.join("\n  "));
+            anyhow::bail!(
+                "{}: parent checkpoint does not fit this stage:\n  {}",
+                src.display(),
+                diffs.join("\n  ")
+            );
         }
         let agent = nets::agent_from(&ck, cfg.clone(), layout.clone(), s.seed, false)?;
         let mut meta = ck.meta.clone();
@@ -525,7 +655,12 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         (agent, meta, 0, Some(ph))
     } else {
         let agent = crate::agent::Agent::new(cfg.clone(), layout.clone(), s.seed)?;
-        let meta = Metadata::new(layout.clone(), s.hidden.clone(), hand.name(), s.fingers.clone());
+        let meta = Metadata::new(
+            layout.clone(),
+            s.hidden.clone(),
+            hand.name(),
+            s.fingers.clone(),
+        );
         (agent, meta, 0, None)
     };
     meta.stage = Some(s.name.clone());
@@ -541,7 +676,13 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
     let mut reached_at = None;
     for r in &rows {
         rate.push(r.success);
-        if reached_at.is_none() && rate.full() && train.until.as_ref().is_some_and(|u| rate.rate() >= u.success_rate) {
+        if reached_at.is_none()
+            && rate.full()
+            && train
+                .until
+                .as_ref()
+                .is_some_and(|u| rate.rate() >= u.success_rate)
+        {
             reached_at = Some(r.episode + 1);
         }
     }
@@ -549,7 +690,12 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
     let mut envs = build_envs(hand, &s.fingers, task, train.envs, s.seed, first_episode)?;
     let pb = bar(sh, &s.name, train.episodes);
     pb.set_position(first_episode);
-    let record = |outcome: Outcome, episodes: u64, steps: u64, success: Option<f64>, ck_hash: Option<String>, reached: Option<u64>| {
+    let record = |outcome: Outcome,
+                  episodes: u64,
+                  steps: u64,
+                  success: Option<f64>,
+                  ck_hash: Option<String>,
+                  reached: Option<u64>| {
         sh.record(
             &s.name,
             Entry {
@@ -568,50 +714,101 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         )
     };
     // A killed process leaves the lock saying `incomplete`, so the next run resumes.
-    record(Outcome::Incomplete, first_episode, agent.counters().steps, None, None, reached_at)?;
+    record(
+        Outcome::Incomplete,
+        first_episode,
+        agent.counters().steps,
+        None,
+        None,
+        reached_at,
+    )?;
     let mut next = first_episode;
-    let mut until_met = train.until.as_ref().is_some_and(|u| rate.full() && rate.rate() >= u.success_rate);
+    let mut until_met = train
+        .until
+        .as_ref()
+        .is_some_and(|u| rate.full() && rate.rate() >= u.success_rate);
     let mut interrupted = false;
     let steps_at_start = agent.counters().steps;
     let mut last_log = Instant::now();
     let log_every = (train.episodes / 20).max(1);
     while next < train.episodes && !until_met && !interrupted {
-        let chunk_end = (next + train.checkpoint_every - next % train.checkpoint_every).min(train.episodes);
-        let opts = crate::agent::train::TrainOptions { first_episode: next, end_episode: chunk_end, threads: train.threads };
+        let chunk_end =
+            (next + train.checkpoint_every - next % train.checkpoint_every).min(train.episodes);
+        let opts = crate::agent::train::TrainOptions {
+            first_episode: next,
+            end_episode: chunk_end,
+            threads: train.threads,
+        };
         let mut write_err: Option<std::io::Error> = None;
-        let summary = crate::agent::train::train_with_stop(&mut agent, &mut envs, &opts, train.episodes, Some(&STOP), |m| {
-            rate.push(m.success);
-            let row = Row::from_metrics(m, rate.rate());
-            if let Err(e) = csv.write(&row) {
-                write_err = Some(e);
-                return crate::agent::train::Control::Stop;
-            }
-            if reached_at.is_none() && rate.full() && train.until.as_ref().is_some_and(|u| rate.rate() >= u.success_rate) {
-                reached_at = Some(m.episode + 1);
-            }
-            pb.inc(1);
-            let sps = (m.steps - steps_at_start) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
-            pb.set_message(format!("success {:>5.1}%  eps {:.3}  {:.0} steps/s", 100.0 * rate.rate(), m.epsilon, sps));
-            if !sh.tty && (m.episode % log_every == 0 || last_log.elapsed().as_secs() >= 30) {
-                last_log = Instant::now();
-                println!("{}: episode {}/{}  success {:.1}%  eps {:.3}  {:.0} steps/s", s.name, m.episode + 1, train.episodes, 100.0 * rate.rate(), m.epsilon, sps);
-            }
-            let budget_spent = train.steps.is_some_and(|b| m.steps >= b);
-            let met = train.until.as_ref().is_some_and(|u| rate.full() && rate.rate() >= u.success_rate);
-            if met || budget_spent {
-                crate::agent::train::Control::Stop
-            } else {
-                crate::agent::train::Control::Continue
-            }
-        })?;
+        let summary = crate::agent::train::train_with_stop(
+            &mut agent,
+            &mut envs,
+            &opts,
+            train.episodes,
+            Some(&STOP),
+            |m| {
+                rate.push(m.success);
+                let row = Row::from_metrics(m, rate.rate());
+                if let Err(e) = csv.write(&row) {
+                    write_err = Some(e);
+                    return crate::agent::train::Control::Stop;
+                }
+                if reached_at.is_none()
+                    && rate.full()
+                    && train
+                        .until
+                        .as_ref()
+                        .is_some_and(|u| rate.rate() >= u.success_rate)
+                {
+                    reached_at = Some(m.episode + 1);
+                }
+                pb.inc(1);
+                let sps = (m.steps - steps_at_start) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+                pb.set_message(format!(
+                    "success {:>5.1}%  eps {:.3}  {:.0} steps/s",
+                    100.0 * rate.rate(),
+                    m.epsilon,
+                    sps
+                ));
+                if !sh.tty && (m.episode % log_every == 0 || last_log.elapsed().as_secs() >= 30) {
+                    last_log = Instant::now();
+                    println!(
+                        "{}: episode {}/{}  success {:.1}%  eps {:.3}  {:.0} steps/s",
+                        s.name,
+                        m.episode + 1,
+                        train.episodes,
+                        100.0 * rate.rate(),
+                        m.epsilon,
+                        sps
+                    );
+                }
+                let budget_spent = train.steps.is_some_and(|b| m.steps >= b);
+                let met = train
+                    .until
+                    .as_ref()
+                    .is_some_and(|u| rate.full() && rate.rate() >= u.success_rate);
+                if met || budget_spent {
+                    crate::agent::train::Control::Stop
+                } else {
+                    crate::agent::train::Control::Continue
+                }
+            },
+        )?;
         if let Some(e) = write_err {
             return Err(anyhow::anyhow!("{}: {e}", metrics_path.display()));
         }
         interrupted = STOP.load(Ordering::SeqCst);
-        until_met = train.until.as_ref().is_some_and(|u| rate.full() && rate.rate() >= u.success_rate);
+        until_met = train
+            .until
+            .as_ref()
+            .is_some_and(|u| rate.full() && rate.rate() >= u.success_rate);
         let budget_spent = train.steps.is_some_and(|b| summary.steps >= b);
         // Episodes are finished in order per chunk; an early stop drops unfinished ones.
-        next = if summary.stopped { first_unfinished(&metrics_path, next)? } else { chunk_end };
+        next = if summary.stopped {
+            first_unfinished(&metrics_path, next)?
+        } else {
+            chunk_end
+        };
         meta.episodes = next;
         meta.success_rate = Some(rate.rate());
         let ck = nets::to_checkpoint(&agent, meta.clone(), next);
@@ -629,15 +826,33 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         sh.log(&format!("{}: could not draw curve.svg: {e}", s.name));
     }
     if interrupted {
-        record(Outcome::Incomplete, next, agent.counters().steps, Some(rate.rate()), None, reached_at)?;
+        record(
+            Outcome::Incomplete,
+            next,
+            agent.counters().steps,
+            Some(rate.rate()),
+            None,
+            reached_at,
+        )?;
         sh.log(&format!("{}: interrupted at episode {next}; latest.safetensors is saved. Run the same command again to resume.", s.name));
         return Ok(StageResult::Interrupted);
     }
-    let outcome = if train.until.is_some() && !until_met { Outcome::UntilNotMet } else { Outcome::Done };
+    let outcome = if train.until.is_some() && !until_met {
+        Outcome::UntilNotMet
+    } else {
+        Outcome::Done
+    };
     meta.episodes = next;
     meta.success_rate = Some(rate.rate());
     nets::to_checkpoint(&agent, meta, next).save(&fin, true)?;
-    record(outcome, next, agent.counters().steps, Some(rate.rate()), Some(file_hash(&fin)?), reached_at)?;
+    record(
+        outcome,
+        next,
+        agent.counters().steps,
+        Some(rate.rate()),
+        Some(file_hash(&fin)?),
+        reached_at,
+    )?;
     let secs = t0.elapsed().as_secs_f64();
     sh.log(&format!(
         "{}: {} after {next} episodes, success rate {:.1}% over the last {}{}, {:.0} s, {:.0} steps/s",
@@ -659,7 +874,13 @@ fn entry_seconds(sh: &Shared, name: &str, resume: bool) -> f64 {
     if !resume {
         return 0.0;
     }
-    sh.lock.lock().expect("m").stages.get(name).map(|e| e.seconds).unwrap_or(0.0)
+    sh.lock
+        .lock()
+        .expect("m")
+        .stages
+        .get(name)
+        .map(|e| e.seconds)
+        .unwrap_or(0.0)
 }
 
 /// After an early stop, the first episode index (from `from`) with no metrics row:
@@ -680,7 +901,10 @@ pub use super::spec::StageKind as Kind;
 /// Describe the loader's graft for a stage, if any (for `dag` and `--dry-run`).
 pub fn loader_graft_note(s: &Stage) -> Option<String> {
     match &s.kind {
-        StageKind::Train { loader_graft: Some(g), .. } => {
+        StageKind::Train {
+            loader_graft: Some(g),
+            ..
+        } => {
             let mut parts = Vec::new();
             if !g.add.is_empty() {
                 parts.push(format!("+{}", g.add.join(" +")));
@@ -697,7 +921,14 @@ pub fn loader_graft_note(s: &Stage) -> Option<String> {
 /// Rows for `inspect DIR` and `dag`: the lock's view of each stage.
 pub fn lock_rows(cur: &Curriculum, root: &Path) -> anyhow::Result<(Lock, Vec<Planned>)> {
     let lock = Lock::load(&curriculum_dir(cur, root).join("curriculum.lock"))?;
-    let planned = plan(cur, &lock, &RunOptions { root: root.to_path_buf(), ..Default::default() })?;
+    let planned = plan(
+        cur,
+        &lock,
+        &RunOptions {
+            root: root.to_path_buf(),
+            ..Default::default()
+        },
+    )?;
     Ok((lock, planned))
 }
 

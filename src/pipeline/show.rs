@@ -30,13 +30,37 @@ fn kind(s: &super::spec::Stage) -> String {
 /// The stage graph as an indented tree (children under their weights parent; `after`
 /// edges are listed on the stage).
 pub fn tree(cur: &Curriculum, planned: &[Planned]) -> String {
-    let mut s = format!("{} (hand {}, {} stages)\n", cur.name, cur.hand.name(), cur.stages.len());
+    let mut s = format!(
+        "{} (hand {}, {} stages)\n",
+        cur.name,
+        cur.hand.name(),
+        cur.stages.len()
+    );
     fn walk(cur: &Curriculum, planned: &[Planned], name: &str, depth: usize, s: &mut String) {
         let st = cur.stage(name).expect("stage");
-        let status = planned.iter().find(|p| p.name == name).map(|p| p.status.to_string()).unwrap_or_default();
-        let after = if st.after.is_empty() { String::new() } else { format!(" (after {})", st.after.join(", ")) };
-        let _ = writeln!(s, "{}{}{name}  [{}] [{}]  {status}{after}", "  ".repeat(depth), if depth > 0 { "└─ " } else { "" }, st.fingers.join(", "), kind(st));
-        for c in cur.stages.iter().filter(|c| c.parent.as_deref() == Some(name)) {
+        let status = planned
+            .iter()
+            .find(|p| p.name == name)
+            .map(|p| p.status.to_string())
+            .unwrap_or_default();
+        let after = if st.after.is_empty() {
+            String::new()
+        } else {
+            format!(" (after {})", st.after.join(", "))
+        };
+        let _ = writeln!(
+            s,
+            "{}{}{name}  [{}] [{}]  {status}{after}",
+            "  ".repeat(depth),
+            if depth > 0 { "└─ " } else { "" },
+            st.fingers.join(", "),
+            kind(st)
+        );
+        for c in cur
+            .stages
+            .iter()
+            .filter(|c| c.parent.as_deref() == Some(name))
+        {
             walk(cur, planned, &c.name, depth + 1, s);
         }
     }
@@ -47,11 +71,29 @@ pub fn tree(cur: &Curriculum, planned: &[Planned]) -> String {
 }
 
 pub fn dot(cur: &Curriculum, planned: &[Planned]) -> String {
-    let mut s = format!("digraph \"{}\" {{\n  rankdir=LR;\n  node [shape=box, fontname=\"sans-serif\"];\n", cur.name);
+    let mut s = format!(
+        "digraph \"{}\" {{\n  rankdir=LR;\n  node [shape=box, fontname=\"sans-serif\"];\n",
+        cur.name
+    );
     for st in &cur.stages {
-        let status = planned.iter().find(|p| p.name == st.name).map(|p| p.status.to_string()).unwrap_or_default();
-        let shape = if matches!(st.kind, StageKind::Graft(_)) { ", shape=hexagon" } else { "" };
-        let _ = writeln!(s, "  \"{}\" [label=\"{}\\n{}\\n{}\"{shape}];", st.name, st.name, kind(st).replace('"', "'"), status.replace('"', "'"));
+        let status = planned
+            .iter()
+            .find(|p| p.name == st.name)
+            .map(|p| p.status.to_string())
+            .unwrap_or_default();
+        let shape = if matches!(st.kind, StageKind::Graft(_)) {
+            ", shape=hexagon"
+        } else {
+            ""
+        };
+        let _ = writeln!(
+            s,
+            "  \"{}\" [label=\"{}\\n{}\\n{}\"{shape}];",
+            st.name,
+            st.name,
+            kind(st).replace('"', "'"),
+            status.replace('"', "'")
+        );
     }
     for st in &cur.stages {
         if let Some(p) = &st.parent {
@@ -69,13 +111,32 @@ pub fn mermaid(cur: &Curriculum, planned: &[Planned]) -> String {
     let id = |n: &str| n.replace(|c: char| !c.is_ascii_alphanumeric(), "_");
     let mut s = String::from("flowchart LR\n");
     for st in &cur.stages {
-        let status = planned.iter().find(|p| p.name == st.name).map(|p| p.status.to_string()).unwrap_or_default();
-        let (l, r) = if matches!(st.kind, StageKind::Graft(_)) { ("{{", "}}") } else { ("[", "]") };
-        let _ = writeln!(s, "  {}{l}\"{}<br/>{}<br/>{}\"{r}", id(&st.name), st.name, kind(st).replace('"', "'"), status.replace('"', "'"));
+        let status = planned
+            .iter()
+            .find(|p| p.name == st.name)
+            .map(|p| p.status.to_string())
+            .unwrap_or_default();
+        let (l, r) = if matches!(st.kind, StageKind::Graft(_)) {
+            ("{{", "}}")
+        } else {
+            ("[", "]")
+        };
+        let _ = writeln!(
+            s,
+            "  {}{l}\"{}<br/>{}<br/>{}\"{r}",
+            id(&st.name),
+            st.name,
+            kind(st).replace('"', "'"),
+            status.replace('"', "'")
+        );
     }
     for st in &cur.stages {
         for d in deps(st) {
-            let arrow = if st.parent.as_deref() == Some(d.as_str()) { "-->" } else { "-.->" };
+            let arrow = if st.parent.as_deref() == Some(d.as_str()) {
+                "-->"
+            } else {
+                "-.->"
+            };
             let _ = writeln!(s, "  {} {arrow} {}", id(&d), id(&st.name));
         }
     }
@@ -86,7 +147,10 @@ pub fn mermaid(cur: &Curriculum, planned: &[Planned]) -> String {
 pub fn inspect_dir(dir: &Path, json: bool) -> anyhow::Result<i32> {
     let lock_path = dir.join("curriculum.lock");
     if !lock_path.exists() {
-        return Err(crate::commands::bad_input(format!("{}: no curriculum.lock here; is this a curriculum's checkpoint folder?", dir.display())));
+        return Err(crate::commands::bad_input(format!(
+            "{}: no curriculum.lock here; is this a curriculum's checkpoint folder?",
+            dir.display()
+        )));
     }
     let lock = Lock::load(&lock_path)?;
     if json {
@@ -94,16 +158,40 @@ pub fn inspect_dir(dir: &Path, json: bool) -> anyhow::Result<i32> {
         return Ok(0);
     }
     println!("curriculum {} ({})", lock.curriculum, dir.display());
-    let mut t = Table::new(&["stage", "status", "episodes", "success", "reached", "steps", "time", "fingers", "parent", "checkpoint"]);
+    let mut t = Table::new(&[
+        "stage",
+        "status",
+        "episodes",
+        "success",
+        "reached",
+        "steps",
+        "time",
+        "fingers",
+        "parent",
+        "checkpoint",
+    ]);
     for (name, e) in &lock.stages {
         let sdir = dir.join(name);
         let fin = sdir.join("final.safetensors");
-        let meta = crate::checkpoint::Checkpoint::load(&fin).ok().map(|c| c.meta);
-        let yaml: Option<super::spec::Stage> = std::fs::read_to_string(sdir.join("stage.yaml")).ok().and_then(|t| serde_yaml::from_str(&t).ok());
-        let parent = yaml.as_ref().and_then(|s| s.parent.clone()).unwrap_or_else(|| "-".into());
-        let fingers = meta.as_ref().map(|m| m.fingers.join("+")).or_else(|| yaml.as_ref().map(|s| s.fingers.join("+"))).unwrap_or_default();
+        let meta = crate::checkpoint::Checkpoint::load(&fin)
+            .ok()
+            .map(|c| c.meta);
+        let yaml: Option<super::spec::Stage> = std::fs::read_to_string(sdir.join("stage.yaml"))
+            .ok()
+            .and_then(|t| serde_yaml::from_str(&t).ok());
+        let parent = yaml
+            .as_ref()
+            .and_then(|s| s.parent.clone())
+            .unwrap_or_else(|| "-".into());
+        let fingers = meta
+            .as_ref()
+            .map(|m| m.fingers.join("+"))
+            .or_else(|| yaml.as_ref().map(|s| s.fingers.join("+")))
+            .unwrap_or_default();
         let ck_state = match (&e.checkpoint_hash, fin.exists()) {
-            (Some(h), true) if crate::checkpoint::file_hash(&fin).ok().as_ref() == Some(h) => "final ok".to_string(),
+            (Some(h), true) if crate::checkpoint::file_hash(&fin).ok().as_ref() == Some(h) => {
+                "final ok".to_string()
+            }
             (Some(_), true) => "final MODIFIED".to_string(),
             (Some(_), false) => "final MISSING".to_string(),
             (None, _) if sdir.join("latest.safetensors").exists() => "latest".to_string(),
@@ -113,8 +201,12 @@ pub fn inspect_dir(dir: &Path, json: bool) -> anyhow::Result<i32> {
             name.clone(),
             e.outcome.name().to_string(),
             e.episodes.to_string(),
-            e.success_rate.map(|r| format!("{:.1}%", 100.0 * r)).unwrap_or_else(|| "-".into()),
-            e.reached_at.map(|r| r.to_string()).unwrap_or_else(|| "-".into()),
+            e.success_rate
+                .map(|r| format!("{:.1}%", 100.0 * r))
+                .unwrap_or_else(|| "-".into()),
+            e.reached_at
+                .map(|r| r.to_string())
+                .unwrap_or_else(|| "-".into()),
             e.steps.to_string(),
             format!("{:.0}s", e.seconds),
             fingers,
@@ -127,7 +219,12 @@ pub fn inspect_dir(dir: &Path, json: bool) -> anyhow::Result<i32> {
 }
 
 /// `dag`: load, plan against the lock, print.
-pub fn dag(cur: &Curriculum, root: &Path, as_dot: bool, as_mermaid: bool) -> anyhow::Result<String> {
+pub fn dag(
+    cur: &Curriculum,
+    root: &Path,
+    as_dot: bool,
+    as_mermaid: bool,
+) -> anyhow::Result<String> {
     let (_, planned) = lock_rows(cur, root)?;
     Ok(if as_dot {
         dot(cur, &planned)

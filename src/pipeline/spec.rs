@@ -160,6 +160,7 @@ pub struct Stage {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[allow(clippy::large_enum_variant)] // a handful per curriculum
 pub enum StageKind {
     Train {
         task: Task,
@@ -213,7 +214,9 @@ struct Ctx<'a> {
 
 impl Ctx<'_> {
     fn err(&self, stage: Option<&str>, key: Option<&str>, message: impl Into<String>) -> SpecError {
-        let line = stage.and_then(|s| self.find_line(s, key)).map(|l| l.to_string());
+        let line = stage
+            .and_then(|s| self.find_line(s, key))
+            .map(|l| l.to_string());
         SpecError {
             file: self.file.clone(),
             line,
@@ -226,9 +229,12 @@ impl Ctx<'_> {
     /// Line of `stage:` under `stages:`, or of the first segment of `key` after it.
     fn find_line(&self, stage: &str, key: Option<&str>) -> Option<usize> {
         let lines: Vec<&str> = self.text.lines().collect();
-        let start = lines.iter().position(|l| l.trim_start().starts_with("stages:"))?;
+        let start = lines
+            .iter()
+            .position(|l| l.trim_start().starts_with("stages:"))?;
         let pat = format!("{stage}:");
-        let s = (start + 1..lines.len()).find(|&i| lines[i].trim_start().starts_with(&pat) && lines[i].starts_with(' '))?;
+        let s = (start + 1..lines.len())
+            .find(|&i| lines[i].trim_start().starts_with(&pat) && lines[i].starts_with(' '))?;
         let indent = lines[s].len() - lines[s].trim_start().len();
         let mut best = s;
         if let Some(key) = key {
@@ -237,10 +243,17 @@ impl Ctx<'_> {
                 let seg = seg.split('[').next().unwrap_or(seg);
                 let pat = format!("{seg}:");
                 let found = (from..lines.len())
-                    .take_while(|&i| i == s || lines[i].trim().is_empty() || lines[i].len() - lines[i].trim_start().len() > indent)
+                    .take_while(|&i| {
+                        i == s
+                            || lines[i].trim().is_empty()
+                            || lines[i].len() - lines[i].trim_start().len() > indent
+                    })
                     .find(|&i| {
                         let t = lines[i].trim_start().trim_start_matches("- ");
-                        t.starts_with(&pat) || t.contains(&format!(" {pat}")) || t.contains(&format!("{{{pat}")) || t.contains(&format!(", {pat}"))
+                        t.starts_with(&pat)
+                            || t.contains(&format!(" {pat}"))
+                            || t.contains(&format!("{{{pat}"))
+                            || t.contains(&format!(", {pat}"))
                     });
                 match found {
                     Some(i) => {
@@ -300,8 +313,13 @@ pub fn merge(base: &mut serde_yaml::Value, over: &serde_yaml::Value) {
     }
 }
 
-fn merged<T: serde::de::DeserializeOwned>(base: &Option<serde_yaml::Value>, over: &Option<serde_yaml::Value>) -> Result<T, serde_yaml::Error> {
-    let mut v = base.clone().unwrap_or(serde_yaml::Value::Mapping(Default::default()));
+fn merged<T: serde::de::DeserializeOwned>(
+    base: &Option<serde_yaml::Value>,
+    over: &Option<serde_yaml::Value>,
+) -> Result<T, serde_yaml::Error> {
+    let mut v = base
+        .clone()
+        .unwrap_or(serde_yaml::Value::Mapping(Default::default()));
     if let Some(o) = over {
         merge(&mut v, o);
     }
@@ -334,8 +352,15 @@ pub fn parse(text: &str, file: &str) -> Result<Curriculum, SpecError> {
     parse_with_seed(text, file, None)
 }
 
-fn parse_with_seed(text: &str, file: &str, seed_override: Option<u64>) -> Result<Curriculum, SpecError> {
-    let ctx = Ctx { file: file.to_string(), text };
+fn parse_with_seed(
+    text: &str,
+    file: &str,
+    seed_override: Option<u64>,
+) -> Result<Curriculum, SpecError> {
+    let ctx = Ctx {
+        file: file.to_string(),
+        text,
+    };
     let mut spec: FileSpec = serde_yaml::from_str(text).map_err(|e| yaml_error(file, &e))?;
     if let Some(s) = seed_override {
         spec.seed = s;
@@ -344,7 +369,8 @@ fn parse_with_seed(text: &str, file: &str, seed_override: Option<u64>) -> Result
     if spec.stages.is_empty() {
         return Err(ctx.err(None, Some("stages"), "no stages"));
     }
-    if spec.name.trim().is_empty() || spec.name.contains(['/', '\\']) || spec.name.starts_with('.') {
+    if spec.name.trim().is_empty() || spec.name.contains(['/', '\\']) || spec.name.starts_with('.')
+    {
         return Err(SpecError {
             file: file.to_string(),
             line: None,
@@ -366,20 +392,51 @@ fn parse_with_seed(text: &str, file: &str, seed_override: Option<u64>) -> Result
             return Err(ctx.err(Some(name), None, "stage names must be plain folder names"));
         }
         let e = |key: &str, m: String| ctx.err(Some(name), Some(key), m);
-        for dep in s.from.iter().chain(&s.after).chain(s.graft.as_ref().map(|g| &g.from)) {
+        for dep in s
+            .from
+            .iter()
+            .chain(&s.after)
+            .chain(s.graft.as_ref().map(|g| &g.from))
+        {
             if !names.contains(&dep) {
-                let key = if s.from.as_ref() == Some(dep) { "from" } else if s.after.contains(dep) { "after" } else { "graft.from" };
-                return Err(e(key, format!("unknown stage `{dep}` (stages: {})", names.iter().map(|n| n.as_str()).collect::<Vec<_>>().join(", "))));
+                let key = if s.from.as_ref() == Some(dep) {
+                    "from"
+                } else if s.after.contains(dep) {
+                    "after"
+                } else {
+                    "graft.from"
+                };
+                return Err(e(
+                    key,
+                    format!(
+                        "unknown stage `{dep}` (stages: {})",
+                        names
+                            .iter()
+                            .map(|n| n.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
             }
             if dep == name {
                 return Err(e("from", "a stage cannot depend on itself".into()));
             }
         }
         match (&s.graft, &s.train) {
-            (Some(_), _) if s.train.is_some() || s.task.is_some() || s.agent.is_some() || s.fingers.is_some() || s.from.is_some() => {
+            (Some(_), _)
+                if s.train.is_some()
+                    || s.task.is_some()
+                    || s.agent.is_some()
+                    || s.fingers.is_some()
+                    || s.from.is_some() =>
+            {
                 return Err(e("graft", "a graft stage has only `graft:` (and `after:`, `seed:`); train keys belong to the stage after it".into()));
             }
-            (None, None) => return Err(e("train", "missing: a stage is either a train stage (`train:`) or a graft stage (`graft:`)".into())),
+            (None, None) => return Err(e(
+                "train",
+                "missing: a stage is either a train stage (`train:`) or a graft stage (`graft:`)"
+                    .into(),
+            )),
             _ => {}
         }
         if let Some(t) = &s.train {
@@ -390,14 +447,20 @@ fn parse_with_seed(text: &str, file: &str, seed_override: Option<u64>) -> Result
                 return Err(e("train.checkpoint_every", "must be at least 1".into()));
             }
             if t.envs == 0 || t.threads == 0 {
-                return Err(e("train.envs", "envs and threads must be at least 1".into()));
+                return Err(e(
+                    "train.envs",
+                    "envs and threads must be at least 1".into(),
+                ));
             }
             if let Some(u) = &t.until {
                 if u.window == 0 {
                     return Err(e("train.until.window", "must be at least 1".into()));
                 }
                 if !(u.success_rate > 0.0 && u.success_rate <= 1.0) {
-                    return Err(e("train.until.success_rate", format!("must be in (0, 1] (got {})", u.success_rate)));
+                    return Err(e(
+                        "train.until.success_rate",
+                        format!("must be in (0, 1] (got {})", u.success_rate),
+                    ));
                 }
             }
             if s.steps_zero() {
@@ -413,7 +476,15 @@ fn parse_with_seed(text: &str, file: &str, seed_override: Option<u64>) -> Result
             line: ctx.find_line(&cycle[0], None).map(|l| l.to_string()),
             stage: Some(cycle[0].clone()),
             key: Some("from".into()),
-            message: format!("cycle: {}", cycle.iter().chain(std::iter::once(&cycle[0])).cloned().collect::<Vec<_>>().join(" -> ")),
+            message: format!(
+                "cycle: {}",
+                cycle
+                    .iter()
+                    .chain(std::iter::once(&cycle[0]))
+                    .cloned()
+                    .collect::<Vec<_>>()
+                    .join(" -> ")
+            ),
         });
     }
     // Resolve in dependency order: fingers, merged agent/task, loader grafts.
@@ -424,12 +495,26 @@ fn parse_with_seed(text: &str, file: &str, seed_override: Option<u64>) -> Result
         let seed = s.seed.unwrap_or_else(|| stage_seed(spec.seed, &name));
         let stage = if let Some(g) = &s.graft {
             let parent = &resolved[&g.from];
-            let fingers = crate::surgery::plan_fingers(&hand, &parent.fingers, &g.add, &g.remove).map_err(|err| e("graft.add", err.to_string()))?;
+            let fingers = crate::surgery::plan_fingers(&hand, &parent.fingers, &g.add, &g.remove)
+                .map_err(|err| e("graft.add", err.to_string()))?;
             let mut hidden = parent.hidden.clone();
             for (&layer, &size) in &g.widen {
                 match hidden.get(layer) {
-                    None => return Err(e("graft.widen", format!("hidden layer {layer} does not exist (parent has {})", hidden.len()))),
-                    Some(&h) if size <= h => return Err(e("graft.widen", format!("layer {layer} has {h} units; {size} is not wider"))),
+                    None => {
+                        return Err(e(
+                            "graft.widen",
+                            format!(
+                                "hidden layer {layer} does not exist (parent has {})",
+                                hidden.len()
+                            ),
+                        ))
+                    }
+                    Some(&h) if size <= h => {
+                        return Err(e(
+                            "graft.widen",
+                            format!("layer {layer} has {h} units; {size} is not wider"),
+                        ))
+                    }
                     _ => hidden[layer] = size,
                 }
             }
@@ -446,8 +531,11 @@ fn parse_with_seed(text: &str, file: &str, seed_override: Option<u64>) -> Result
             }
         } else {
             let rawsec = raw.stages.get(&name);
-            let agent: AgentConfig = merged(&raw.defaults.agent, &rawsec.and_then(|r| r.agent.clone())).map_err(|err| e("agent", err.to_string()))?;
-            let task: Task = merged(&raw.defaults.task, &rawsec.and_then(|r| r.task.clone())).map_err(|err| e("task", err.to_string()))?;
+            let agent: AgentConfig =
+                merged(&raw.defaults.agent, &rawsec.and_then(|r| r.agent.clone()))
+                    .map_err(|err| e("agent", err.to_string()))?;
+            let task: Task = merged(&raw.defaults.task, &rawsec.and_then(|r| r.task.clone()))
+                .map_err(|err| e("task", err.to_string()))?;
             task.validate("task.").map_err(|m| {
                 let (k, msg) = m.split_once(": ").unwrap_or(("task", &m));
                 e(k, msg.to_string())
@@ -456,21 +544,51 @@ fn parse_with_seed(text: &str, file: &str, seed_override: Option<u64>) -> Result
             let given = s.fingers.clone().or_else(|| spec.defaults.fingers.clone());
             let parent_fingers = parent.as_ref().map(|p| resolved[p].fingers.clone());
             let fingers = match (&given, &parent_fingers) {
-                (Some(f), _) => hand.resolve_fingers(f).map_err(|err| e("fingers", err.to_string()))?,
+                (Some(f), _) => hand
+                    .resolve_fingers(f)
+                    .map_err(|err| e("fingers", err.to_string()))?,
                 (None, Some(pf)) => pf.clone(),
-                (None, None) => return Err(e("fingers", "missing: a stage without `from:` must list its fingers".into())),
+                (None, None) => {
+                    return Err(e(
+                        "fingers",
+                        "missing: a stage without `from:` must list its fingers".into(),
+                    ))
+                }
             };
             let layout = hand
-                .layout(&fingers, &crate::hand::ObsOptions { touch_only: task.touch_only }, task.ops)
+                .layout(
+                    &fingers,
+                    &crate::hand::ObsOptions {
+                        touch_only: task.touch_only,
+                    },
+                    task.ops,
+                )
                 .map_err(|err| e("fingers", err.to_string()))?;
-            agent.validate_at("agent", &layout).map_err(|err| e(&err.path, err.msg.clone()))?;
+            agent
+                .validate_at("agent", &layout)
+                .map_err(|err| e(&err.path, err.msg.clone()))?;
             let mut loader_graft = None;
             if let Some(pf) = &parent_fingers {
-                let add: Vec<String> = fingers.iter().filter(|f| !pf.contains(f)).cloned().collect();
-                let remove: Vec<String> = pf.iter().filter(|f| !fingers.contains(f)).cloned().collect();
+                let add: Vec<String> = fingers
+                    .iter()
+                    .filter(|f| !pf.contains(f))
+                    .cloned()
+                    .collect();
+                let remove: Vec<String> = pf
+                    .iter()
+                    .filter(|f| !fingers.contains(f))
+                    .cloned()
+                    .collect();
                 if !add.is_empty() || !remove.is_empty() {
                     crate::surgery::plan_fingers(&hand, pf, &add, &remove).map_err(|err| {
-                        e("fingers", format!("the loader cannot graft the parent's [{}] to [{}]: {err}", pf.join(", "), fingers.join(", ")))
+                        e(
+                            "fingers",
+                            format!(
+                                "the loader cannot graft the parent's [{}] to [{}]: {err}",
+                                pf.join(", "),
+                                fingers.join(", ")
+                            ),
+                        )
                     })?;
                     loader_graft = Some(LoaderGraft { add, remove });
                 }
@@ -510,7 +628,11 @@ fn parse_with_seed(text: &str, file: &str, seed_override: Option<u64>) -> Result
         };
         resolved.insert(name, stage);
     }
-    let stages = spec.stages.keys().map(|n| resolved.remove(n).expect("resolved")).collect();
+    let stages = spec
+        .stages
+        .keys()
+        .map(|n| resolved.remove(n).expect("resolved"))
+        .collect();
     Ok(Curriculum {
         name: spec.name,
         path: PathBuf::from(file),

@@ -30,13 +30,20 @@ pub fn env(hand: &str, f: &[&str], task: &Task, seed: u64) -> GraspEnv {
 /// steps, then the arm's `+` until the episode ends. Returns the last outcome.
 pub fn close_then_lift(env: &mut GraspEnv, close: &[&str], close_steps: usize) -> StepOutcome {
     let l = env.layout().clone();
-    let close: Vec<usize> = close.iter().map(|n| l.output_index(n).expect("output exists")).collect();
+    let close: Vec<usize> = close
+        .iter()
+        .map(|n| l.output_index(n).expect("output exists"))
+        .collect();
     let up = l.output_index("A_arm_z:+").expect("arm output");
     let mut obs = vec![0.0; l.n_inputs()];
     env.reset(&mut obs).expect("reset");
     let mut t = 0;
     loop {
-        let a = if t < close_steps { close[t % close.len()] } else { up };
+        let a = if t < close_steps {
+            close[t % close.len()]
+        } else {
+            up
+        };
         let o = env.step(&[a], &mut obs).expect("step");
         t += 1;
         if o.done() {
