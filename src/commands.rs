@@ -271,8 +271,10 @@ fn graft(a: &GraftArgs) -> anyhow::Result<i32> {
                     e.neighbour.as_deref().unwrap_or("?")
                 );
                 let mut t = crate::inspect::Table::new(&["new", "from"]);
-                for (n, o) in &e.map {
-                    t.row(vec![n.clone(), o.clone()]);
+                for n in ln.inputs.iter().chain(&ln.outputs) {
+                    if let Some(o) = e.map.get(n) {
+                        t.row(vec![n.clone(), o.clone()]);
+                    }
                 }
                 let fresh: Vec<&String> = ln
                     .inputs

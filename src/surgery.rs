@@ -276,6 +276,7 @@ pub fn apply(ck: &Checkpoint, hand: &Hand, plan: &Plan) -> Result<Checkpoint, Su
     if plan.parent_hash.is_some() {
         out.meta.parent_hash = plan.parent_hash.clone();
     }
+    out.meta.created_at = crate::checkpoint::now_rfc3339();
     out.validate("<grafted>")
         .expect("surgery keeps the checkpoint consistent");
     Ok(out)

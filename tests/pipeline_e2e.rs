@@ -69,7 +69,8 @@ fn tiny_curriculum_end_to_end() {
         "a dry run writes nothing"
     );
 
-    let (code, out) = run(&file, &ck, &[]);
+    // Independent branches (random_height..., loader_grafts) may run at once.
+    let (code, out) = run(&file, &ck, &["--jobs", "2"]);
     assert_eq!(code, 0, "{out}");
     assert!(out.contains("the loader grafted"), "{out}");
     let l = lock(&ck);

@@ -37,7 +37,7 @@ pub struct EpisodeMetrics {
     pub mean_max_q: f64,
     /// Mean of the per-actuator ε used in this episode.
     pub epsilon: f64,
-    /// Mean loss of the updates during this episode's steps (NaN when none).
+    /// Mean loss of the updates made while this episode ran, by any env (NaN when none).
     pub mean_loss: f64,
     /// Agent env steps so far (all envs).
     pub steps: u64,
@@ -171,6 +171,7 @@ pub fn train_with_stop<E: Env>(
             run.length += 1;
             run.reward += out.reward as f64;
             run.max_q += acted.max_q[j] as f64;
+            let episode = run.episode;
             let (o, nx) = (
                 &obs[i * n_in..(i + 1) * n_in],
                 &next[i * n_in..(i + 1) * n_in],
@@ -178,7 +179,7 @@ pub fn train_with_stop<E: Env>(
             if out.unstable {
                 agent.count_step();
             } else {
-                let beta = agent.config().replay.beta(run.episode as f64 / end as f64);
+                let beta = agent.config().replay.beta(episode as f64 / end as f64);
                 let t = Transition {
                     obs: o,
                     actions: &acted.actions[j],
@@ -186,9 +187,12 @@ pub fn train_with_stop<E: Env>(
                     next_obs: nx,
                     terminated: out.terminated,
                 };
+                // An update serves every env's episode running at that moment.
                 if let Some(l) = agent.observe(&t, beta) {
-                    run.loss += l as f64;
-                    run.n_loss += 1;
+                    for r in running.iter_mut().flatten() {
+                        r.loss += l as f64;
+                        r.n_loss += 1;
+                    }
                 }
             }
             obs[i * n_in..(i + 1) * n_in].copy_from_slice(&next[i * n_in..(i + 1) * n_in]);

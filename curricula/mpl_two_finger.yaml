@@ -1,0 +1,52 @@
+# The study's MPL experiments E8-E11 (../shared/SEED-FACTS.md):
+#   E8  thumb + index lift the cube (start 0.17, goal 0.25, 500 steps, state 15, 21 actions)
+#   E9  random start height U[0.1, 0.3] by curriculum from E8 (memory 100k, eps0 0.2)
+#       and the same task from scratch as a sibling, to compare
+#   E10 new shapes, one per stage: + sphere, + ellipsoid, + cuboid (random per episode)
+#   E11 per-actuator epsilon (arm 0.2, the others 1) as a sibling of E8
+# Network: 15-256-256-21 (the study used 1024-1024; see docs/results.md for both).
+name: mpl_two_finger
+hand: mpl
+seed: 1
+defaults:
+  agent:
+    hidden: [256, 256]
+    lr: 0.0005
+    batch: 64
+    replay: {kind: prioritized, capacity: 300000, alpha: 0.6, beta0: 0.5}
+    replay_period: 4
+    target_update: 1000
+    learning_starts: 2000
+    epsilon: {start: 1.0, end: 0.02, decay: linear, over_episodes: 800}
+  task: {object: cube, start_height: 0.17, goal_height: 0.25, steps: 500}
+  fingers: [thumb, index]
+stages:
+  e8_cube:
+    train: {episodes: 8000, until: {success_rate: 0.9, window: 100}, checkpoint_every: 100}
+  e11_per_actuator_eps:
+    # One epsilon per actuator in Layout order: thumb ABD/MCP/PIP/DIP, index ABD/MCP, arm z.
+    agent: {epsilon: {per_actuator: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.2]}}
+    train: {episodes: 8000, until: {success_rate: 0.9, window: 100}, checkpoint_every: 100}
+  e9_random_height:
+    from: e8_cube
+    task: {start_height: [0.1, 0.3]}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
+    train: {episodes: 3000, until: {success_rate: 0.9, window: 100}}
+  e9_random_height_scratch:
+    task: {start_height: [0.1, 0.3]}
+    train: {episodes: 3000, until: {success_rate: 0.9, window: 100}}
+  e10_sphere:
+    from: e9_random_height
+    task: {start_height: [0.1, 0.3], object: [cube, sphere]}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
+    train: {episodes: 2000, until: {success_rate: 0.9, window: 100}}
+  e10_ellipsoid:
+    from: e10_sphere
+    task: {start_height: [0.1, 0.3], object: [cube, sphere, ellipsoid]}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
+    train: {episodes: 2000, until: {success_rate: 0.9, window: 100}}
+  e10_cuboid:
+    from: e10_ellipsoid
+    task: {start_height: [0.1, 0.3], object: [cube, sphere, ellipsoid, cuboid]}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
+    train: {episodes: 2000, until: {success_rate: 0.9, window: 100}}

@@ -1,0 +1,54 @@
+# Two fingers to three (the study's E8 -> E9 -> E10 -> E13 -> E14 -> E15):
+#   thumb + index lift the cube, then from random heights, then new shapes; graft the
+#   middle finger onto the trained network (E13: its input columns and output rows copy
+#   the index finger's); train the three-finger lift where reward only counts while all
+#   three distal sensors touch (E14, the study peaked at 7%); then hold under shaking
+#   (E15), next to the two-finger network under the same shaking.
+name: mpl_two_to_three
+hand: mpl
+seed: 2
+defaults:
+  agent:
+    hidden: [256, 256]
+    lr: 0.0005
+    batch: 64
+    replay: {kind: prioritized, capacity: 300000, alpha: 0.6, beta0: 0.5}
+    replay_period: 4
+    target_update: 1000
+    learning_starts: 2000
+    epsilon: {start: 1.0, end: 0.02, decay: linear, over_episodes: 800}
+  task: {object: cube, start_height: 0.17, goal_height: 0.25, steps: 500}
+stages:
+  e8_two_finger:
+    fingers: [thumb, index]
+    train: {episodes: 8000, until: {success_rate: 0.9, window: 100}}
+  e9_random_height:
+    from: e8_two_finger
+    task: {start_height: [0.1, 0.3]}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
+    train: {episodes: 3000, until: {success_rate: 0.9, window: 100}}
+  e10_shapes:
+    from: e9_random_height
+    task: {start_height: [0.1, 0.3], object: [cube, sphere, ellipsoid, cuboid]}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
+    train: {episodes: 3000, until: {success_rate: 0.9, window: 100}}
+  e13_add_middle:
+    graft: {from: e10_shapes, add: [middle_finger], init: copy}
+  e14_three_finger:
+    from: e13_add_middle
+    fingers: [thumb, index, middle]
+    task: {reward: all_distal_touch}
+    # Explore the new finger hard, the trained ones gently (Layout order: thumb x4,
+    # index x2, middle, arm z).
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.3, over_episodes: 1500, per_actuator: [0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 1.0, 0.2]}}
+    train: {episodes: 4000, until: {success_rate: 0.8, window: 100}}
+  e15_three_finger_shaking:
+    from: e14_three_finger
+    task: {reward: all_distal_touch, shaking: {amplitude: 0.01, above: 0.1, hold_steps: 50}}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
+    train: {episodes: 2000, until: {success_rate: 0.8, window: 100}}
+  e15_two_finger_shaking:
+    from: e10_shapes
+    task: {object: cube, shaking: {amplitude: 0.01, above: 0.1, hold_steps: 50}}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
+    train: {episodes: 2000, until: {success_rate: 0.8, window: 100}}
