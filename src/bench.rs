@@ -104,3 +104,64 @@ pub fn bench_env(seconds: f64, threads: usize) -> anyhow::Result<Vec<Figure>> {
     }
     Ok(out)
 }
+
+/// End-to-end agent steps/s with learning on the MPL E8 task (thumb + index, cube),
+/// for each hidden-size list: k envs on threads, batched acting, prioritised replay,
+/// one update every 4 steps, from the first step (learning_starts = batch).
+pub fn bench_e2e(seconds: f64, hiddens: &[Vec<usize>], envs: usize) -> anyhow::Result<Vec<Figure>> {
+    use crate::agent::config::AgentConfig;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let hand = Hand::by_name("mpl")?;
+    let fingers = vec!["thumb".to_string(), "index".to_string()];
+    let task = Task::default();
+    let mut out = Vec::new();
+    for hidden in hiddens {
+        let mut envs_v = crate::pipeline::runner::build_envs(&hand, &fingers, &task, envs, 1, 0)?;
+        let layout = envs_v[0].layout().clone();
+        let cfg = AgentConfig {
+            hidden: hidden.clone(),
+            learning_starts: 64,
+            ..AgentConfig::default()
+        };
+        let mut agent = crate::agent::Agent::new(cfg, layout, 1)?;
+        let stop = AtomicBool::new(false);
+        let t0 = Instant::now();
+        let opts = crate::agent::train::TrainOptions {
+            first_episode: 0,
+            end_episode: u64::MAX / 2,
+            threads: envs.min(2),
+        };
+        std::thread::scope(|s| -> anyhow::Result<()> {
+            s.spawn(|| {
+                std::thread::sleep(std::time::Duration::from_secs_f64(seconds));
+                stop.store(true, Ordering::SeqCst);
+            });
+            crate::agent::train::train_with_stop(
+                &mut agent,
+                &mut envs_v,
+                &opts,
+                3000,
+                Some(&stop),
+                |_| crate::agent::train::Control::Continue,
+            )?;
+            Ok(())
+        })?;
+        let c = agent.counters();
+        let secs = t0.elapsed().as_secs_f64();
+        let sizes: Vec<String> = std::iter::once("15".to_string())
+            .chain(hidden.iter().map(|h| h.to_string()))
+            .chain(std::iter::once("21".to_string()))
+            .collect();
+        out.push(Figure {
+            name: format!("E8 end to end, net {}, {envs} envs", sizes.join("-")),
+            value: c.steps as f64 / secs,
+            unit: "agent steps/s",
+        });
+        out.push(Figure {
+            name: format!("  (updates, net {})", sizes.join("-")),
+            value: c.updates as f64 / secs,
+            unit: "updates/s",
+        });
+    }
+    Ok(out)
+}

@@ -45,7 +45,7 @@ pub enum Command {
     Inspect(InspectArgs),
     /// Measure speed (physics, env, agent) for docs/performance.md.
     Bench {
-        /// What to measure: env, agent or all.
+        /// What to measure: env, agent, e2e (training on E8) or all.
         #[arg(default_value = "all")]
         what: String,
         /// Seconds per measurement.

@@ -182,8 +182,18 @@ fn bench(what: &str, seconds: f64, threads: usize, quick: bool) -> anyhow::Resul
             println!("{line}");
         }
     }
-    if !["env", "agent", "all"].contains(&what) {
-        anyhow::bail!("bench: unknown target `{what}` (env, agent, all)");
+    if what == "e2e" || what == "all" {
+        let hiddens = vec![vec![1024, 1024], vec![256, 256]];
+        for f in crate::bench::bench_e2e(
+            seconds.max(5.0) * if quick { 1.0 } else { 4.0 },
+            &hiddens,
+            2,
+        )? {
+            println!("{f}");
+        }
+    }
+    if !["env", "agent", "e2e", "all"].contains(&what) {
+        anyhow::bail!("bench: unknown target `{what}` (env, agent, e2e, all)");
     }
     Ok(0)
 }

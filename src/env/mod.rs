@@ -83,24 +83,30 @@ pub fn step_all<E: Env>(
     }
     let per = k.div_ceil(threads);
     let mut results: Vec<Result<StepOutcome, EnvError>> = Vec::with_capacity(k);
+    let run = |es: &mut [E], acts: &[Vec<usize>], os: &mut [f32]| {
+        es.iter_mut()
+            .zip(acts)
+            .zip(os.chunks_mut(n_in))
+            .map(|((e, a), o)| e.step(a, o))
+            .collect::<Vec<_>>()
+    };
     std::thread::scope(|s| {
-        let handles: Vec<_> = envs
+        let mut chunks: Vec<_> = envs
             .chunks_mut(per)
             .zip(actions.chunks(per))
             .zip(obs.chunks_mut(per * n_in))
-            .map(|((es, acts), os)| {
-                s.spawn(move || {
-                    es.iter_mut()
-                        .zip(acts)
-                        .zip(os.chunks_mut(n_in))
-                        .map(|((e, a), o)| e.step(a, o))
-                        .collect::<Vec<_>>()
-                })
-            })
             .collect();
+        // The calling thread steps the last chunk itself: one spawn fewer per step.
+        let ((last_e, last_a), last_o) = chunks.pop().expect("k > 0");
+        let handles: Vec<_> = chunks
+            .into_iter()
+            .map(|((es, acts), os)| s.spawn(move || run(es, acts, os)))
+            .collect();
+        let mine = run(last_e, last_a, last_o);
         for h in handles {
             results.extend(h.join().expect("env thread panicked"));
         }
+        results.extend(mine);
     });
     results
 }
