@@ -127,19 +127,14 @@ pub fn apply(ck: &Checkpoint, hand: &Hand, plan: &Plan) -> Result<Checkpoint, Su
             detail,
         });
     }
+    // Validate the whole plan first (the same check the pipeline runs before anything).
+    plan_fingers(hand, &fingers, &plan.add, &plan.remove)?;
     let mut out = ck.clone();
     // Removals first (so a swap `remove ring, add middle` works), then additions in hand
     // order so a finger may take its neighbour from one added in the same plan.
     for name in &plan.remove {
-        let (f, _) = hand.finger(name)?;
-        if !fingers.iter().any(|x| x == f) {
-            return Err(SurgeryError::NotPresent(f.to_string()));
-        }
-        let f = f.to_string();
+        let f = hand.finger(name)?.0.to_string();
         fingers.retain(|x| *x != f);
-        if fingers.is_empty() {
-            return Err(SurgeryError::NoFingersLeft);
-        }
         let new_layout = hand.layout(&fingers, &opts, ops)?;
         let old = out.meta.layout.clone();
         let src_in: Vec<Source> = new_layout
@@ -167,25 +162,13 @@ pub fn apply(ck: &Checkpoint, hand: &Hand, plan: &Plan) -> Result<Checkpoint, Su
             by: Some(plan.by.clone()),
         });
     }
-    let mut adds = Vec::new();
-    for name in &plan.add {
-        let (f, _) = hand.finger(name)?;
-        if fingers.iter().any(|x| x == f) || adds.contains(&f.to_string()) {
-            return Err(SurgeryError::AlreadyPresent(f.to_string()));
-        }
-        adds.push(f.to_string());
-    }
-    let adds = hand.resolve_fingers(&adds)?;
-    for f in adds {
-        let (neighbour, map) = hand
-            .graft_map(&f)
-            .map_err(|_| SurgeryError::NeighbourUndefined(f.clone()))?;
-        if !fingers.contains(&neighbour) {
-            return Err(SurgeryError::NoNeighbour {
-                finger: f,
-                neighbour,
-            });
-        }
+    let adds: Vec<String> = plan
+        .add
+        .iter()
+        .map(|n| hand.finger(n).map(|(f, _)| f.to_string()))
+        .collect::<Result<_, _>>()?;
+    for f in hand.resolve_fingers(&adds)? {
+        let (neighbour, map) = hand.graft_map(&f)?;
         let mut new_fingers = fingers.clone();
         new_fingers.push(f.clone());
         let new_fingers = hand.resolve_fingers(&new_fingers)?;
@@ -472,7 +455,7 @@ pub fn plan_fingers(
     let mut adds = Vec::new();
     for a in add {
         let (f, _) = hand.finger(a)?;
-        if fingers.iter().any(|x| x == f) {
+        if fingers.iter().any(|x| x == f) || adds.iter().any(|x| x == f) {
             return Err(SurgeryError::AlreadyPresent(f.to_string()));
         }
         adds.push(f.to_string());

@@ -673,16 +673,17 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
     let rows = crate::metrics::truncate_csv(&metrics_path, first_episode)?;
     let window = train.until.as_ref().map(|u| u.window).unwrap_or(100);
     let mut rate = MovingRate::new(window);
+    // `until` holds: a full window at or above the target rate.
+    let met = |rate: &MovingRate| {
+        train
+            .until
+            .as_ref()
+            .is_some_and(|u| rate.full() && rate.rate() >= u.success_rate)
+    };
     let mut reached_at = None;
     for r in &rows {
         rate.push(r.success);
-        if reached_at.is_none()
-            && rate.full()
-            && train
-                .until
-                .as_ref()
-                .is_some_and(|u| rate.rate() >= u.success_rate)
-        {
+        if reached_at.is_none() && met(&rate) {
             reached_at = Some(r.episode + 1);
         }
     }
@@ -723,10 +724,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         reached_at,
     )?;
     let mut next = first_episode;
-    let mut until_met = train
-        .until
-        .as_ref()
-        .is_some_and(|u| rate.full() && rate.rate() >= u.success_rate);
+    let mut until_met = met(&rate);
     let mut interrupted = false;
     let steps_at_start = agent.counters().steps;
     let mut last_log = Instant::now();
@@ -753,13 +751,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
                     write_err = Some(e);
                     return crate::agent::train::Control::Stop;
                 }
-                if reached_at.is_none()
-                    && rate.full()
-                    && train
-                        .until
-                        .as_ref()
-                        .is_some_and(|u| rate.rate() >= u.success_rate)
-                {
+                if reached_at.is_none() && met(&rate) {
                     reached_at = Some(m.episode + 1);
                 }
                 pb.inc(1);
@@ -783,11 +775,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
                     );
                 }
                 let budget_spent = train.steps.is_some_and(|b| m.steps >= b);
-                let met = train
-                    .until
-                    .as_ref()
-                    .is_some_and(|u| rate.full() && rate.rate() >= u.success_rate);
-                if met || budget_spent {
+                if met(&rate) || budget_spent {
                     crate::agent::train::Control::Stop
                 } else {
                     crate::agent::train::Control::Continue
@@ -798,10 +786,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             return Err(anyhow::anyhow!("{}: {e}", metrics_path.display()));
         }
         interrupted = STOP.load(Ordering::SeqCst);
-        until_met = train
-            .until
-            .as_ref()
-            .is_some_and(|u| rate.full() && rate.rate() >= u.success_rate);
+        until_met = met(&rate);
         let budget_spent = train.steps.is_some_and(|b| summary.steps >= b);
         // Episodes are finished in order per chunk; an early stop drops unfinished ones.
         next = if summary.stopped {

@@ -6,6 +6,14 @@ use crate::inspect::Table;
 use std::fmt::Write;
 use std::path::Path;
 
+fn status_of(planned: &[Planned], name: &str) -> String {
+    planned
+        .iter()
+        .find(|p| p.name == name)
+        .map(|p| p.status.to_string())
+        .unwrap_or_default()
+}
+
 fn kind(s: &super::spec::Stage) -> String {
     match &s.kind {
         StageKind::Graft(g) => {
@@ -38,11 +46,7 @@ pub fn tree(cur: &Curriculum, planned: &[Planned]) -> String {
     );
     fn walk(cur: &Curriculum, planned: &[Planned], name: &str, depth: usize, s: &mut String) {
         let st = cur.stage(name).expect("stage");
-        let status = planned
-            .iter()
-            .find(|p| p.name == name)
-            .map(|p| p.status.to_string())
-            .unwrap_or_default();
+        let status = status_of(planned, name);
         let after = if st.after.is_empty() {
             String::new()
         } else {
@@ -76,11 +80,7 @@ pub fn dot(cur: &Curriculum, planned: &[Planned]) -> String {
         cur.name
     );
     for st in &cur.stages {
-        let status = planned
-            .iter()
-            .find(|p| p.name == st.name)
-            .map(|p| p.status.to_string())
-            .unwrap_or_default();
+        let status = status_of(planned, &st.name);
         let shape = if matches!(st.kind, StageKind::Graft(_)) {
             ", shape=hexagon"
         } else {
@@ -111,11 +111,7 @@ pub fn mermaid(cur: &Curriculum, planned: &[Planned]) -> String {
     let id = |n: &str| n.replace(|c: char| !c.is_ascii_alphanumeric(), "_");
     let mut s = String::from("flowchart LR\n");
     for st in &cur.stages {
-        let status = planned
-            .iter()
-            .find(|p| p.name == st.name)
-            .map(|p| p.status.to_string())
-            .unwrap_or_default();
+        let status = status_of(planned, &st.name);
         let (l, r) = if matches!(st.kind, StageKind::Graft(_)) {
             ("{{", "}}")
         } else {
