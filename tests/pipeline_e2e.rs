@@ -209,7 +209,7 @@ stages:
 "#;
     std::fs::write(&file, yaml).unwrap();
     let ck = dir.path().join("ck");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_curriculum"))
+    let child = Command::new(env!("CARGO_BIN_EXE_curriculum"))
         .arg("run")
         .arg(&file)
         .arg("--checkpoints")
