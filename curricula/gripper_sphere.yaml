@@ -29,4 +29,4 @@ stages:
   e2_random_height_scratch:
     fingers: [claw_left, claw_right]
     task: {start_height: [0.10, 0.20]}
-    train: {episodes: 2000, until: {success_rate: 0.9, window: 100}}
+    train: {episodes: 1500, until: {success_rate: 0.9, window: 100}}

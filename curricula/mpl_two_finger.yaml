@@ -34,7 +34,7 @@ stages:
     train: {episodes: 3000, until: {success_rate: 0.9, window: 100}}
   e9_random_height_scratch:
     task: {start_height: [0.1, 0.3]}
-    train: {episodes: 3000, until: {success_rate: 0.9, window: 100}}
+    train: {episodes: 2000, until: {success_rate: 0.9, window: 100}}
   e10_sphere:
     from: e9_random_height
     task: {start_height: [0.1, 0.3], object: [cube, sphere]}

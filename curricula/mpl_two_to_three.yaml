@@ -41,14 +41,14 @@ stages:
     # Explore the new finger hard, the trained ones gently (Layout order: thumb x4,
     # index x2, middle, arm z).
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.3, over_episodes: 1500, per_actuator: [0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 1.0, 0.2]}}
-    train: {episodes: 4000, until: {success_rate: 0.8, window: 100}}
+    train: {episodes: 1500, until: {success_rate: 0.8, window: 100}}
   e15_three_finger_shaking:
     from: e14_three_finger
     task: {reward: all_distal_touch, shaking: {amplitude: 0.01, above: 0.1, hold_steps: 50}}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
-    train: {episodes: 2000, until: {success_rate: 0.8, window: 100}}
+    train: {episodes: 800, until: {success_rate: 0.8, window: 100}}
   e15_two_finger_shaking:
     from: e10_shapes
     task: {object: cube, shaking: {amplitude: 0.01, above: 0.1, hold_steps: 50}}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
-    train: {episodes: 2000, until: {success_rate: 0.8, window: 100}}
+    train: {episodes: 800, until: {success_rate: 0.8, window: 100}}

@@ -107,6 +107,9 @@ pub struct EvalArgs {
     pub goal_height: Option<f64>,
     #[arg(long)]
     pub steps: Option<usize>,
+    /// Place the object uniformly within this radius (m) of its spot.
+    #[arg(long)]
+    pub placement_radius: Option<f64>,
     /// Envs evaluated together.
     #[arg(long, default_value_t = 2)]
     pub envs: usize,

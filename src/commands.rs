@@ -461,6 +461,9 @@ fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
             if let Some(n) = a.steps {
                 t.steps = n;
             }
+            if let Some(r) = a.placement_radius {
+                t.placement_radius = r;
+            }
         },
         a.episodes,
         a.seed,
