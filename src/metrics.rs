@@ -240,6 +240,7 @@ pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> 
         chart
             .configure_mesh()
             .x_desc("episode")
+            .x_label_formatter(&|x| format!("{x:.0}"))
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
         chart.draw_series(LineSeries::new(pts, &color))?;
