@@ -680,11 +680,15 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             .as_ref()
             .is_some_and(|u| rate.full() && rate.rate() >= u.success_rate)
     };
+    // `reached_at` counts finished episodes (in the order they finished) until `until`
+    // first held, the same count `metrics.csv`'s rows give.
     let mut reached_at = None;
+    let mut finished_count = 0u64;
     for r in &rows {
         rate.push(r.success);
+        finished_count += 1;
         if reached_at.is_none() && met(&rate) {
-            reached_at = Some(r.episode + 1);
+            reached_at = Some(finished_count);
         }
     }
     let mut csv = CsvWriter::append(&metrics_path)?;
@@ -751,8 +755,9 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
                     write_err = Some(e);
                     return crate::agent::train::Control::Stop;
                 }
+                finished_count += 1;
                 if reached_at.is_none() && met(&rate) {
-                    reached_at = Some(m.episode + 1);
+                    reached_at = Some(finished_count);
                 }
                 pb.inc(1);
                 let sps = (m.steps - steps_at_start) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
