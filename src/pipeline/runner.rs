@@ -793,18 +793,26 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         interrupted = STOP.load(Ordering::SeqCst);
         until_met = met(&rate);
         let budget_spent = train.steps.is_some_and(|b| summary.steps >= b);
-        // Episodes are finished in order per chunk; an early stop drops unfinished ones.
-        next = if summary.stopped {
+        // A chunk that ran out finished every episode below chunk_end. An interrupt drops
+        // the episodes still running: resume from the first one without a metrics row
+        // (several envs finish out of order) and forget the rows after it, which the
+        // resumed run redoes. A stop because `until` held or the step budget ran out
+        // keeps every finished episode: the stage's count is the number of rows.
+        next = if interrupted {
             first_unfinished(&metrics_path, next)?
+        } else if summary.stopped {
+            crate::metrics::read_csv(&metrics_path)?.len() as u64
         } else {
             chunk_end
         };
+        if interrupted {
+            crate::metrics::truncate_csv(&metrics_path, next)?;
+            csv = CsvWriter::append(&metrics_path)?;
+        }
         meta.episodes = next;
         meta.success_rate = Some(rate.rate());
         let ck = nets::to_checkpoint(&agent, meta.clone(), next);
         ck.save(&latest, true)?;
-        crate::metrics::truncate_csv(&metrics_path, next)?;
-        csv = CsvWriter::append(&metrics_path)?;
         if budget_spent {
             break;
         }
