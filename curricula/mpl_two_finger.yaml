@@ -4,14 +4,17 @@
 #       and the same task from scratch as a sibling, to compare
 #   E10 new shapes, one per stage: + sphere, + ellipsoid, + cuboid (random per episode)
 #   E11 per-actuator epsilon (arm 0.2, the others 1) as a sibling of E8
-# Network: 15-256-256-21 (the study used 1024-1024; see docs/results.md for both).
+# Network: 15-256-256-21 (the study used 1024-1024; see docs/results.md). Huber loss and
+# gradient clipping at lr 1e-4: with MSE and lr 5e-4 the Q-values diverged (max-Q > 70).
 name: mpl_two_finger
 hand: mpl
 seed: 1
 defaults:
   agent:
     hidden: [256, 256]
-    lr: 0.0005
+    lr: 0.0001
+    loss: huber
+    grad_clip: 10
     batch: 64
     replay: {kind: prioritized, capacity: 300000, alpha: 0.6, beta0: 0.5}
     replay_period: 4

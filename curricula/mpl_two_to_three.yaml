@@ -10,7 +10,9 @@ seed: 2
 defaults:
   agent:
     hidden: [256, 256]
-    lr: 0.0005
+    lr: 0.0001
+    loss: huber
+    grad_clip: 10
     batch: 64
     replay: {kind: prioritized, capacity: 300000, alpha: 0.6, beta0: 0.5}
     replay_period: 4
