@@ -39,6 +39,14 @@ pub enum Command {
     },
     /// Greedy success rate of a checkpoint on its own task (or an overridden one).
     Eval(EvalArgs),
+    /// Write a copy of a checkpoint for sharing: online weights and metadata only
+    /// (no target, Adam or RNG state). Never overwrites without --force.
+    Export {
+        from: PathBuf,
+        out: PathBuf,
+        #[arg(long)]
+        force: bool,
+    },
     /// Network surgery: add/remove fingers or widen layers; writes a new checkpoint.
     Graft(GraftArgs),
     /// Show a checkpoint (layout, lineage, tensors) or a curriculum folder (stages).

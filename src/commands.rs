@@ -58,6 +58,14 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         }
         Command::Eval(a) => eval(&a),
         Command::Graft(a) => graft(&a),
+        Command::Export { from, out, force } => {
+            let ck = Checkpoint::load(&from).map_err(bad_input)?;
+            let mut small = ck.weights_only();
+            small.meta.parent_hash = Some(file_hash(&from).map_err(bad_input)?);
+            small.save(&out, force).map_err(bad_input)?;
+            println!("wrote {} (weights only, {} parameters)", out.display(), small.param_count());
+            Ok(0)
+        }
         Command::Inspect(a) => inspect(&a),
         Command::Bench {
             what,
