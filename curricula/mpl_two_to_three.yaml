@@ -3,7 +3,8 @@
 #   middle finger onto the trained network (E13: its input columns and output rows copy
 #   the index finger's); train the three-finger lift where reward only counts while all
 #   three distal sensors touch (E14, the study peaked at 7%); then hold under shaking
-#   (E15), next to the two-finger network under the same shaking.
+#   (E15), next to the two-finger network under the same shaking. E9 and E10 get short
+#   budgets here (curricula/mpl_two_finger.yaml runs them to their targets).
 name: mpl_two_to_three
 hand: mpl
 seed: 2
@@ -28,12 +29,12 @@ stages:
     from: e8_two_finger
     task: {start_height: [0.1, 0.3]}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
-    train: {episodes: 3000, until: {success_rate: 0.9, window: 100}}
+    train: {episodes: 600, until: {success_rate: 0.9, window: 100}}
   e10_shapes:
     from: e9_random_height
     task: {start_height: [0.1, 0.3], object: [cube, sphere, ellipsoid, cuboid]}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
-    train: {episodes: 3000, until: {success_rate: 0.9, window: 100}}
+    train: {episodes: 600, until: {success_rate: 0.9, window: 100}}
   e13_add_middle:
     graft: {from: e10_shapes, add: [middle_finger], init: copy}
   e14_three_finger:
