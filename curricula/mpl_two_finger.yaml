@@ -34,22 +34,22 @@ stages:
     from: e8_cube
     task: {start_height: [0.1, 0.3]}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
-    train: {episodes: 3000, until: {success_rate: 0.9, window: 100}}
+    train: {episodes: 1200, until: {success_rate: 0.9, window: 100}}
   e9_random_height_scratch:
     task: {start_height: [0.1, 0.3]}
-    train: {episodes: 2000, until: {success_rate: 0.9, window: 100}}
+    train: {episodes: 1200, until: {success_rate: 0.9, window: 100}}
   e10_sphere:
     from: e9_random_height
     task: {start_height: [0.1, 0.3], object: [cube, sphere]}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
-    train: {episodes: 2000, until: {success_rate: 0.9, window: 100}}
+    train: {episodes: 600, until: {success_rate: 0.9, window: 100}}
   e10_ellipsoid:
     from: e10_sphere
     task: {start_height: [0.1, 0.3], object: [cube, sphere, ellipsoid]}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
-    train: {episodes: 2000, until: {success_rate: 0.9, window: 100}}
+    train: {episodes: 600, until: {success_rate: 0.9, window: 100}}
   e10_cuboid:
     from: e10_ellipsoid
     task: {start_height: [0.1, 0.3], object: [cube, sphere, ellipsoid, cuboid]}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
-    train: {episodes: 2000, until: {success_rate: 0.9, window: 100}}
+    train: {episodes: 600, until: {success_rate: 0.9, window: 100}}

@@ -344,6 +344,7 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
         return Ok(report);
     }
     std::fs::create_dir_all(&cdir)?;
+    let _guard = RunGuard::acquire(&cdir)?;
     install_interrupt_handler();
     let shared = Shared {
         cur,
@@ -443,6 +444,46 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
         return Err(e);
     }
     Ok(report)
+}
+
+/// One `run` per curriculum folder at a time: `<dir>/.run.pid` is created exclusively and
+/// removed when the run ends. A file left by a process that no longer exists is taken over.
+struct RunGuard {
+    path: PathBuf,
+}
+
+impl RunGuard {
+    fn acquire(dir: &Path) -> anyhow::Result<RunGuard> {
+        let path = dir.join(".run.pid");
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
+                Ok(mut f) => {
+                    use std::io::Write;
+                    writeln!(f, "{}", std::process::id())?;
+                    return Ok(RunGuard { path });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let pid = std::fs::read_to_string(&path).unwrap_or_default().trim().to_string();
+                    let alive = !pid.is_empty() && Path::new(&format!("/proc/{pid}")).exists();
+                    if alive {
+                        return Err(crate::commands::bad_input(format!(
+                            "{}: another `curriculum run` (pid {pid}) is training this curriculum; wait for it or stop it",
+                            dir.display()
+                        )));
+                    }
+                    let _ = std::fs::remove_file(&path);
+                }
+                Err(e) => return Err(anyhow::anyhow!("{}: {e}", path.display())),
+            }
+        }
+        Err(anyhow::anyhow!("{}: could not take the run lock", path.display()))
+    }
+}
+
+impl Drop for RunGuard {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
 }
 
 fn bar(sh: &Shared, name: &str, len: u64) -> ProgressBar {
