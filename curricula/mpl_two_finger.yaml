@@ -28,8 +28,11 @@ stages:
     train: {episodes: 8000, until: {success_rate: 0.9, window: 100}, checkpoint_every: 100}
   e11_per_actuator_eps:
     # One epsilon per actuator in Layout order: thumb ABD/MCP/PIP/DIP, index ABD/MCP, arm z.
+    # A fixed budget past the end of the epsilon schedule (800 episodes): with `until`
+    # it stopped at 90% training success while the fingers' epsilon was still ~0.7, and
+    # that greedy policy failed (0/100); docs/results.md has both runs.
     agent: {epsilon: {per_actuator: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.2]}}
-    train: {episodes: 8000, until: {success_rate: 0.9, window: 100}, checkpoint_every: 100}
+    train: {episodes: 900, checkpoint_every: 100}
   e9_random_height:
     from: e8_cube
     task: {start_height: [0.1, 0.3]}
