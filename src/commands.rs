@@ -63,7 +63,11 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             let mut small = ck.weights_only();
             small.meta.parent_hash = Some(file_hash(&from).map_err(bad_input)?);
             small.save(&out, force).map_err(bad_input)?;
-            println!("wrote {} (weights only, {} parameters)", out.display(), small.param_count());
+            println!(
+                "wrote {} (weights only, {} parameters)",
+                out.display(),
+                small.param_count()
+            );
             Ok(0)
         }
         Command::Inspect(a) => inspect(&a),

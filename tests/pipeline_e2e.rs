@@ -290,7 +290,11 @@ fn a_second_concurrent_run_of_the_same_curriculum_is_refused() {
     let ck = dir.path().join("ck");
     std::fs::create_dir_all(ck.join("tiny")).unwrap();
     // A live process holds the run lock (this test's own pid).
-    std::fs::write(ck.join("tiny/.run.pid"), format!("{}\n", std::process::id())).unwrap();
+    std::fs::write(
+        ck.join("tiny/.run.pid"),
+        format!("{}\n", std::process::id()),
+    )
+    .unwrap();
     let (code, out) = run(&file, &ck, &["--only", "one_claw"]);
     assert_eq!(code, 2, "{out}");
     assert!(out.contains("another `curriculum run`"), "{out}");
@@ -299,5 +303,8 @@ fn a_second_concurrent_run_of_the_same_curriculum_is_refused() {
     std::fs::write(ck.join("tiny/.run.pid"), "999999999\n").unwrap();
     let (code, out) = run(&file, &ck, &["--only", "one_claw"]);
     assert_eq!(code, 0, "{out}");
-    assert!(!ck.join("tiny/.run.pid").exists(), "the lock is released at the end");
+    assert!(
+        !ck.join("tiny/.run.pid").exists(),
+        "the lock is released at the end"
+    );
 }

@@ -456,14 +456,21 @@ impl RunGuard {
     fn acquire(dir: &Path) -> anyhow::Result<RunGuard> {
         let path = dir.join(".run.pid");
         for _ in 0..2 {
-            match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
                 Ok(mut f) => {
                     use std::io::Write;
                     writeln!(f, "{}", std::process::id())?;
                     return Ok(RunGuard { path });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    let pid = std::fs::read_to_string(&path).unwrap_or_default().trim().to_string();
+                    let pid = std::fs::read_to_string(&path)
+                        .unwrap_or_default()
+                        .trim()
+                        .to_string();
                     let alive = !pid.is_empty() && Path::new(&format!("/proc/{pid}")).exists();
                     if alive {
                         return Err(crate::commands::bad_input(format!(
@@ -476,7 +483,10 @@ impl RunGuard {
                 Err(e) => return Err(anyhow::anyhow!("{}: {e}", path.display())),
             }
         }
-        Err(anyhow::anyhow!("{}: could not take the run lock", path.display()))
+        Err(anyhow::anyhow!(
+            "{}: could not take the run lock",
+            path.display()
+        ))
     }
 }
 
