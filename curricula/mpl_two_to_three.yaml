@@ -47,11 +47,11 @@ stages:
     train: {episodes: 1500, until: {success_rate: 0.8, window: 100}}
   e15_three_finger_shaking:
     from: e14_three_finger
-    task: {reward: all_distal_touch, shaking: {amplitude: 0.01, above: 0.1, hold_steps: 50}}
+    task: {reward: all_distal_touch, shaking: {amplitude: 0.15, period: 5, above: 0.1, hold_steps: 50}}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
     train: {episodes: 800, until: {success_rate: 0.8, window: 100}}
   e15_two_finger_shaking:
     from: e10_shapes
-    task: {object: cube, shaking: {amplitude: 0.01, above: 0.1, hold_steps: 50}}
+    task: {object: cube, shaking: {amplitude: 0.15, period: 5, above: 0.1, hold_steps: 50}}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
     train: {episodes: 800, until: {success_rate: 0.8, window: 100}}

@@ -115,6 +115,10 @@ pub struct EvalArgs {
     pub goal_height: Option<f64>,
     #[arg(long)]
     pub steps: Option<usize>,
+    /// Shake the arm: x/y target noise of ±AMPLITUDE m per step once the object is above
+    /// 0.1 m; success = 50 steps held above the goal.
+    #[arg(long)]
+    pub shaking: Option<f64>,
     /// Place the object uniformly within this radius (m) of its spot.
     #[arg(long)]
     pub placement_radius: Option<f64>,

@@ -476,6 +476,12 @@ fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
             if let Some(r) = a.placement_radius {
                 t.placement_radius = r;
             }
+            if let Some(amplitude) = a.shaking {
+                t.shaking = Some(crate::env::task::Shaking {
+                    amplitude,
+                    ..Default::default()
+                });
+            }
         },
         a.episodes,
         a.seed,

@@ -310,3 +310,49 @@ fn unknown_names_are_typed_errors() {
         }
     );
 }
+
+#[test]
+fn shaking_moves_the_arm_sideways_once_the_object_is_high_enough() {
+    use curriculum::env::task::Shaking;
+    let hand = Hand::by_name("mpl").unwrap();
+    let arm_x = |e: &curriculum::env::GraspEnv| {
+        let m = e.data().model();
+        e.data().qpos()[m.jnt_qposadr(m.id(ObjKind::Joint, "arm_x").unwrap())]
+    };
+    let mut moved = Vec::new();
+    for above in [0.0, 1.0] {
+        // above 0 m: shaking from the first step; above 1 m: never.
+        let task = Task {
+            shaking: Some(Shaking {
+                amplitude: 0.1,
+                period: 5,
+                above,
+                hold_steps: 50,
+            }),
+            ..Task::default()
+        };
+        let mut e = curriculum::pipeline::runner::build_envs(
+            &hand,
+            &fingers(&["thumb", "index"]),
+            &task,
+            1,
+            3,
+            0,
+        )
+        .unwrap()
+        .remove(0);
+        let mut obs = vec![0.0; e.layout().n_inputs()];
+        e.reset(&mut obs).unwrap();
+        let mut max_dx: f64 = 0.0;
+        for _ in 0..40 {
+            e.step(&[1], &mut obs).unwrap();
+            max_dx = max_dx.max(arm_x(&e).abs());
+        }
+        moved.push(max_dx);
+    }
+    assert!(
+        moved[0] > 0.02,
+        "shaking moves the hand by centimetres: {moved:?}"
+    );
+    assert!(moved[1] < 0.005, "no shaking below the height: {moved:?}");
+}

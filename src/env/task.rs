@@ -171,8 +171,11 @@ impl Default for TouchOptions {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Shaking {
-    /// Standard deviation (m) of the random horizontal arm target noise per step.
+    /// The arm's x/y targets jump to a new uniform random offset in ±amplitude (m)...
     pub amplitude: f64,
+    /// ...every `period` agent steps (held in between, so the servos have time to move
+    /// the hand there: with a new target every 20 ms step the hand only jitters by mm).
+    pub period: usize,
     /// Shaking starts once the object is above this height (m).
     pub above: f64,
     /// With shaking, success = the object stays above the goal for this many steps.
@@ -182,7 +185,8 @@ pub struct Shaking {
 impl Default for Shaking {
     fn default() -> Self {
         Shaking {
-            amplitude: 0.005,
+            amplitude: 0.02,
+            period: 5,
             above: 0.1,
             hold_steps: 50,
         }
@@ -307,9 +311,9 @@ impl Task {
             }
         }
         if let Some(s) = &self.shaking {
-            if s.amplitude < 0.0 || s.hold_steps == 0 {
+            if s.amplitude < 0.0 || s.hold_steps == 0 || s.period == 0 {
                 return Err(format!(
-                    "{}: amplitude >= 0 and hold_steps >= 1",
+                    "{}: amplitude >= 0, period >= 1 and hold_steps >= 1",
                     k("shaking")
                 ));
             }
