@@ -179,6 +179,10 @@ pub fn first_reaching(rows: &[Row], level: f64, window: usize) -> Option<u64> {
 /// episode, as an SVG (no fonts needed).
 pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> {
     use plotters::prelude::*;
+    // Several envs finish episodes slightly out of order; plot in episode order.
+    let mut sorted = rows.to_vec();
+    sorted.sort_by_key(|r| r.episode);
+    let rows = &sorted[..];
     let root = SVGBackend::new(path, (900, 720)).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(title, ("sans-serif", 20))?;
