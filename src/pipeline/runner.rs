@@ -321,7 +321,13 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
         match &p.status {
             Status::UpToDate(o) => {
                 report.up_to_date.push(p.name.clone());
-                if *o == Outcome::UntilNotMet {
+                // With --only/--from, only the selected stages decide the exit code.
+                let selected = match (&opts.only, &opts.from) {
+                    (Some(only), _) => only == &p.name,
+                    (None, Some(from)) => from == &p.name || descendants(cur, from).contains(&p.name),
+                    _ => true,
+                };
+                if *o == Outcome::UntilNotMet && selected {
                     report.until_not_met.push(p.name.clone());
                 }
             }
