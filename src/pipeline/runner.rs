@@ -324,7 +324,9 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
                 // With --only/--from, only the selected stages decide the exit code.
                 let selected = match (&opts.only, &opts.from) {
                     (Some(only), _) => only == &p.name,
-                    (None, Some(from)) => from == &p.name || descendants(cur, from).contains(&p.name),
+                    (None, Some(from)) => {
+                        from == &p.name || descendants(cur, from).contains(&p.name)
+                    }
                     _ => true,
                 };
                 if *o == Outcome::UntilNotMet && selected {
