@@ -1,5 +1,5 @@
 //! `curriculum bench`: measured figures for docs/performance.md. Never used by tests.
-use crate::env::{step_all, Env, GraspEnv, Task};
+use crate::env::{Env, GraspEnv, Task};
 use crate::hand::Hand;
 use crate::mujoco::Data;
 use rand::{Rng, SeedableRng};
@@ -81,16 +81,26 @@ pub fn bench_env(seconds: f64, threads: usize) -> anyhow::Result<Vec<Figure>> {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
             let t0 = Instant::now();
             let mut steps = 0usize;
-            while t0.elapsed().as_secs_f64() < seconds {
-                let acts: Vec<Vec<usize>> = (0..k).map(|_| vec![rng.gen_range(0..n_out)]).collect();
-                let res = step_all(&mut envs, &acts, &mut obs, k.min(threads));
-                for (i, r) in res.into_iter().enumerate() {
-                    if r?.done() {
-                        envs[i].reset(&mut obs[i * n_in..(i + 1) * n_in])?;
+            let all: Vec<usize> = (0..k).collect();
+            crate::env::pool::with_pool(
+                &mut envs,
+                n_in,
+                k.min(threads),
+                |pool| -> anyhow::Result<()> {
+                    while t0.elapsed().as_secs_f64() < seconds {
+                        let acts: Vec<Vec<usize>> =
+                            (0..k).map(|_| vec![rng.gen_range(0..n_out)]).collect();
+                        let res = pool.step(&all, &acts, &mut obs);
+                        for (i, r) in res.into_iter().enumerate() {
+                            if r?.done() {
+                                pool.reset(i, &mut obs[i * n_in..(i + 1) * n_in])?;
+                            }
+                        }
+                        steps += k;
                     }
-                }
-                steps += k;
-            }
+                    Ok(())
+                },
+            )?;
             out.push(Figure {
                 name: format!(
                     "{name}: env steps ({} substeps), {k} env(s), {} thread(s)",

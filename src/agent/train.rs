@@ -115,119 +115,122 @@ pub fn train_with_stop<E: Env>(
 ) -> Result<TrainSummary, EnvError> {
     let k = envs.len();
     let n_in = agent.layout().n_inputs();
-    let mut obs = vec![0f32; k * n_in];
-    let mut next = vec![0f32; k * n_in];
-    let mut running: Vec<Option<Running>> = (0..k).map(|_| None).collect();
-    let mut next_ep = opts.first_episode;
-    let mut finished = 0;
-    let end = schedule_end.max(1);
-    let start = |agent: &Agent, ep: u64| Running {
-        episode: ep,
-        eps: agent.epsilons(ep),
-        reward: 0.0,
-        length: 0,
-        max_q: 0.0,
-        loss: 0.0,
-        n_loss: 0,
-    };
-    for (i, env) in envs.iter_mut().enumerate() {
-        if next_ep < opts.end_episode {
-            env.reset(&mut obs[i * n_in..(i + 1) * n_in])?;
-            running[i] = Some(start(agent, next_ep));
-            next_ep += 1;
+    // Each env stays on one worker thread for the whole call (see env::pool).
+    crate::env::pool::with_pool(envs, n_in, opts.threads, |pool| {
+        let mut obs = vec![0f32; k * n_in];
+        let mut next = vec![0f32; k * n_in];
+        let mut running: Vec<Option<Running>> = (0..k).map(|_| None).collect();
+        let mut next_ep = opts.first_episode;
+        let mut finished = 0;
+        let end = schedule_end.max(1);
+        let start = |agent: &Agent, ep: u64| Running {
+            episode: ep,
+            eps: agent.epsilons(ep),
+            reward: 0.0,
+            length: 0,
+            max_q: 0.0,
+            loss: 0.0,
+            n_loss: 0,
+        };
+        for i in 0..k {
+            if next_ep < opts.end_episode {
+                pool.reset(i, &mut obs[i * n_in..(i + 1) * n_in])?;
+                running[i] = Some(start(agent, next_ep));
+                next_ep += 1;
+            }
         }
-    }
-    let summary = |agent: &Agent, next_ep, finished, stopped| TrainSummary {
-        next_episode: next_ep,
-        episodes_finished: finished,
-        steps: agent.counters().steps,
-        updates: agent.counters().updates,
-        stopped,
-    };
-    loop {
-        let active: Vec<usize> = (0..k).filter(|&i| running[i].is_some()).collect();
-        if active.is_empty() {
-            return Ok(summary(agent, next_ep, finished, false));
-        }
-        if stop.is_some_and(|f| f.load(std::sync::atomic::Ordering::SeqCst)) {
-            return Ok(summary(agent, next_ep, finished, true));
-        }
-        let mut batch_obs = Vec::with_capacity(active.len() * n_in);
-        let mut eps = Vec::with_capacity(active.len());
-        for &i in &active {
-            batch_obs.extend_from_slice(&obs[i * n_in..(i + 1) * n_in]);
-            eps.push(
-                running[i]
-                    .as_ref()
-                    .map(|r| r.eps.clone())
-                    .unwrap_or_default(),
-            );
-        }
-        let acted = agent.act(&batch_obs, Some(&eps));
-        let results = step_subset(envs, &active, &acted.actions, &mut next, n_in, opts.threads);
-        for (j, (&i, res)) in active.iter().zip(results).enumerate() {
-            let out = res?;
-            let run = running[i].as_mut().expect("active env has an episode");
-            run.length += 1;
-            run.reward += out.reward as f64;
-            run.max_q += acted.max_q[j] as f64;
-            let episode = run.episode;
-            let (o, nx) = (
-                &obs[i * n_in..(i + 1) * n_in],
-                &next[i * n_in..(i + 1) * n_in],
-            );
-            if out.unstable {
-                agent.count_step();
-            } else {
-                let beta = agent.config().replay.beta(episode as f64 / end as f64);
-                let t = Transition {
-                    obs: o,
-                    actions: &acted.actions[j],
-                    reward: out.reward,
-                    next_obs: nx,
-                    terminated: out.terminated,
-                };
-                // An update serves every env's episode running at that moment.
-                if let Some(l) = agent.observe(&t, beta) {
-                    for r in running.iter_mut().flatten() {
-                        r.loss += l as f64;
-                        r.n_loss += 1;
+        let summary = |agent: &Agent, next_ep, finished, stopped| TrainSummary {
+            next_episode: next_ep,
+            episodes_finished: finished,
+            steps: agent.counters().steps,
+            updates: agent.counters().updates,
+            stopped,
+        };
+        loop {
+            let active: Vec<usize> = (0..k).filter(|&i| running[i].is_some()).collect();
+            if active.is_empty() {
+                return Ok(summary(agent, next_ep, finished, false));
+            }
+            if stop.is_some_and(|f| f.load(std::sync::atomic::Ordering::SeqCst)) {
+                return Ok(summary(agent, next_ep, finished, true));
+            }
+            let mut batch_obs = Vec::with_capacity(active.len() * n_in);
+            let mut eps = Vec::with_capacity(active.len());
+            for &i in &active {
+                batch_obs.extend_from_slice(&obs[i * n_in..(i + 1) * n_in]);
+                eps.push(
+                    running[i]
+                        .as_ref()
+                        .map(|r| r.eps.clone())
+                        .unwrap_or_default(),
+                );
+            }
+            let acted = agent.act(&batch_obs, Some(&eps));
+            let results = pool.step(&active, &acted.actions, &mut next);
+            for (j, (&i, res)) in active.iter().zip(results).enumerate() {
+                let out = res?;
+                let run = running[i].as_mut().expect("active env has an episode");
+                run.length += 1;
+                run.reward += out.reward as f64;
+                run.max_q += acted.max_q[j] as f64;
+                let episode = run.episode;
+                let (o, nx) = (
+                    &obs[i * n_in..(i + 1) * n_in],
+                    &next[i * n_in..(i + 1) * n_in],
+                );
+                if out.unstable {
+                    agent.count_step();
+                } else {
+                    let beta = agent.config().replay.beta(episode as f64 / end as f64);
+                    let t = Transition {
+                        obs: o,
+                        actions: &acted.actions[j],
+                        reward: out.reward,
+                        next_obs: nx,
+                        terminated: out.terminated,
+                    };
+                    // An update serves every env's episode running at that moment.
+                    if let Some(l) = agent.observe(&t, beta) {
+                        for r in running.iter_mut().flatten() {
+                            r.loss += l as f64;
+                            r.n_loss += 1;
+                        }
+                    }
+                }
+                obs[i * n_in..(i + 1) * n_in].copy_from_slice(&next[i * n_in..(i + 1) * n_in]);
+                if out.done() || out.unstable {
+                    let run = running[i].take().expect("active env has an episode");
+                    finished += 1;
+                    let c = agent.counters();
+                    let m = EpisodeMetrics {
+                        episode: run.episode,
+                        env: i,
+                        total_reward: run.reward,
+                        success: out.success,
+                        length: run.length,
+                        mean_max_q: run.max_q / run.length as f64,
+                        epsilon: run.eps.iter().sum::<f64>() / run.eps.len().max(1) as f64,
+                        mean_loss: if run.n_loss > 0 {
+                            run.loss / run.n_loss as f64
+                        } else {
+                            f64::NAN
+                        },
+                        steps: c.steps,
+                        updates: c.updates,
+                        unstable: out.unstable,
+                    };
+                    if on_episode(&m) == Control::Stop {
+                        return Ok(summary(agent, next_ep, finished, true));
+                    }
+                    if next_ep < opts.end_episode {
+                        pool.reset(i, &mut obs[i * n_in..(i + 1) * n_in])?;
+                        running[i] = Some(start(agent, next_ep));
+                        next_ep += 1;
                     }
                 }
             }
-            obs[i * n_in..(i + 1) * n_in].copy_from_slice(&next[i * n_in..(i + 1) * n_in]);
-            if out.done() || out.unstable {
-                let run = running[i].take().expect("active env has an episode");
-                finished += 1;
-                let c = agent.counters();
-                let m = EpisodeMetrics {
-                    episode: run.episode,
-                    env: i,
-                    total_reward: run.reward,
-                    success: out.success,
-                    length: run.length,
-                    mean_max_q: run.max_q / run.length as f64,
-                    epsilon: run.eps.iter().sum::<f64>() / run.eps.len().max(1) as f64,
-                    mean_loss: if run.n_loss > 0 {
-                        run.loss / run.n_loss as f64
-                    } else {
-                        f64::NAN
-                    },
-                    steps: c.steps,
-                    updates: c.updates,
-                    unstable: out.unstable,
-                };
-                if on_episode(&m) == Control::Stop {
-                    return Ok(summary(agent, next_ep, finished, true));
-                }
-                if next_ep < opts.end_episode {
-                    envs[i].reset(&mut obs[i * n_in..(i + 1) * n_in])?;
-                    running[i] = Some(start(agent, next_ep));
-                    next_ep += 1;
-                }
-            }
         }
-    }
+    })
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
