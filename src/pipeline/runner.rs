@@ -8,7 +8,7 @@ use super::lock::{Entry, Lock, Outcome};
 use super::nets;
 use super::spec::{Curriculum, Stage, StageKind};
 use crate::checkpoint::{file_hash, hex, Checkpoint, Expect, Metadata, FORMAT_VERSION};
-use crate::env::{Env, GraspEnv};
+use crate::env::GraspEnv;
 use crate::metrics::{CsvWriter, MovingRate, Row};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use sha2::{Digest, Sha256};
@@ -952,9 +952,6 @@ fn first_unfinished(path: &Path, from: u64) -> anyhow::Result<u64> {
     Ok(e)
 }
 
-/// Re-export for `dag`.
-pub use super::spec::StageKind as Kind;
-
 /// Describe the loader's graft for a stage, if any (for `dag` and `--dry-run`).
 pub fn loader_graft_note(s: &Stage) -> Option<String> {
     match &s.kind {
@@ -988,6 +985,3 @@ pub fn lock_rows(cur: &Curriculum, root: &Path) -> anyhow::Result<(Lock, Vec<Pla
     )?;
     Ok((lock, planned))
 }
-
-#[allow(dead_code)]
-fn _env_is_used<E: Env>(_: &E) {}
