@@ -1,8 +1,8 @@
 //! The training driver: k envs stepped together (one batched forward pass to act,
-//! `env::step_all` to step), transitions stored, learning when due, one callback per
+//! `env::pool` to step), transitions stored, learning when due, one callback per
 //! finished episode that can stop the run.
 use super::Agent;
-use crate::env::{step_all, Env, EnvError, StepOutcome};
+use crate::env::{Env, EnvError};
 use crate::replay::Transition;
 use serde::{Deserialize, Serialize};
 
@@ -64,25 +64,6 @@ struct Running {
     max_q: f64,
     loss: f64,
     n_loss: u64,
-}
-
-fn step_subset<E: Env>(
-    envs: &mut [E],
-    active: &[usize],
-    actions: &[Vec<usize>],
-    next: &mut [f32],
-    n_in: usize,
-    threads: usize,
-) -> Vec<Result<StepOutcome, EnvError>> {
-    if active.len() == envs.len() {
-        return step_all(envs, actions, next, threads);
-    }
-    // Tail of the run (some envs finished): step the rest one by one.
-    active
-        .iter()
-        .zip(actions)
-        .map(|(&i, a)| envs[i].step(a, &mut next[i * n_in..(i + 1) * n_in]))
-        .collect()
 }
 
 /// Train `agent` on `envs` for episodes `first_episode..end_episode`.
@@ -233,13 +214,26 @@ pub fn train_with_stop<E: Env>(
     })
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// Greedy episodes and successes of one episode label (e.g. one object).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct LabelStats {
+    pub episodes: u64,
+    pub successes: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EvalSummary {
     pub episodes: u64,
     pub successes: u64,
     pub success_rate: f64,
     pub mean_reward: f64,
     pub mean_length: f64,
+    /// Episodes that ended on an unstable simulation step.
+    pub unstable: u64,
+    /// Env steps taken.
+    pub steps: u64,
+    /// Per `Env::episode_label` (envs without labels count under "").
+    pub per_label: std::collections::BTreeMap<String, LabelStats>,
 }
 
 /// Greedy evaluation over `episodes` episodes spread over `envs`; nothing is stored or
@@ -252,55 +246,70 @@ pub fn evaluate<E: Env>(
 ) -> Result<EvalSummary, EnvError> {
     let k = envs.len();
     let n_in = agent.layout().n_inputs();
-    let mut obs = vec![0f32; k * n_in];
-    let mut next = vec![0f32; k * n_in];
-    let mut running: Vec<Option<(f64, u64)>> = vec![None; k];
-    let mut started = 0;
-    let (mut done, mut succ, mut rew, mut len) = (0u64, 0u64, 0.0, 0u64);
-    for (i, env) in envs.iter_mut().enumerate() {
-        if started < episodes {
-            env.reset(&mut obs[i * n_in..(i + 1) * n_in])?;
-            running[i] = Some((0.0, 0));
-            started += 1;
+    crate::env::pool::with_pool(envs, n_in, threads, |pool| {
+        let mut obs = vec![0f32; k * n_in];
+        let mut next = vec![0f32; k * n_in];
+        // Per env: (reward, length, label) of its running episode.
+        let mut running: Vec<Option<(f64, u64, String)>> = vec![None; k];
+        let mut started = 0;
+        let mut sum = EvalSummary {
+            episodes: 0,
+            successes: 0,
+            success_rate: 0.0,
+            mean_reward: 0.0,
+            mean_length: 0.0,
+            unstable: 0,
+            steps: 0,
+            per_label: Default::default(),
+        };
+        let (mut rew, mut len) = (0.0, 0u64);
+        for (i, run) in running.iter_mut().enumerate() {
+            if started < episodes {
+                let label = pool.reset(i, &mut obs[i * n_in..(i + 1) * n_in])?;
+                *run = Some((0.0, 0, label.unwrap_or_default()));
+                started += 1;
+            }
         }
-    }
-    loop {
-        let active: Vec<usize> = (0..k).filter(|&i| running[i].is_some()).collect();
-        if active.is_empty() {
-            break;
-        }
-        let batch_obs: Vec<f32> = active
-            .iter()
-            .flat_map(|&i| obs[i * n_in..(i + 1) * n_in].iter().copied())
-            .collect();
-        let acted = agent.act(&batch_obs, None);
-        let results = step_subset(envs, &active, &acted.actions, &mut next, n_in, threads);
-        for (&i, res) in active.iter().zip(results) {
-            let out = res?;
-            let r = running[i].as_mut().expect("active");
-            r.0 += out.reward as f64;
-            r.1 += 1;
-            obs[i * n_in..(i + 1) * n_in].copy_from_slice(&next[i * n_in..(i + 1) * n_in]);
-            if out.done() || out.unstable {
-                let (er, el) = running[i].take().expect("active");
-                done += 1;
-                succ += out.success as u64;
-                rew += er;
-                len += el;
-                if started < episodes {
-                    envs[i].reset(&mut obs[i * n_in..(i + 1) * n_in])?;
-                    running[i] = Some((0.0, 0));
-                    started += 1;
+        loop {
+            let active: Vec<usize> = (0..k).filter(|&i| running[i].is_some()).collect();
+            if active.is_empty() {
+                break;
+            }
+            let batch_obs: Vec<f32> = active
+                .iter()
+                .flat_map(|&i| obs[i * n_in..(i + 1) * n_in].iter().copied())
+                .collect();
+            let acted = agent.act(&batch_obs, None);
+            let results = pool.step(&active, &acted.actions, &mut next);
+            for (&i, res) in active.iter().zip(results) {
+                let out = res?;
+                sum.steps += 1;
+                let r = running[i].as_mut().expect("active");
+                r.0 += out.reward as f64;
+                r.1 += 1;
+                obs[i * n_in..(i + 1) * n_in].copy_from_slice(&next[i * n_in..(i + 1) * n_in]);
+                if out.done() || out.unstable {
+                    let (er, el, label) = running[i].take().expect("active");
+                    sum.episodes += 1;
+                    sum.successes += out.success as u64;
+                    sum.unstable += out.unstable as u64;
+                    rew += er;
+                    len += el;
+                    let l = sum.per_label.entry(label).or_default();
+                    l.episodes += 1;
+                    l.successes += out.success as u64;
+                    if started < episodes {
+                        let label = pool.reset(i, &mut obs[i * n_in..(i + 1) * n_in])?;
+                        running[i] = Some((0.0, 0, label.unwrap_or_default()));
+                        started += 1;
+                    }
                 }
             }
         }
-    }
-    let n = done.max(1) as f64;
-    Ok(EvalSummary {
-        episodes: done,
-        successes: succ,
-        success_rate: succ as f64 / n,
-        mean_reward: rew / n,
-        mean_length: len as f64 / n,
+        let n = sum.episodes.max(1) as f64;
+        sum.success_rate = sum.successes as f64 / n;
+        sum.mean_reward = rew / n;
+        sum.mean_length = len as f64 / n;
+        Ok(sum)
     })
 }

@@ -1,5 +1,5 @@
 //! Environments: the `Env` trait the agent learns against, the MuJoCo grasp env, and
-//! stepping several envs at once.
+//! stepping several envs at once (`pool`).
 use crate::layout::Layout;
 
 pub mod grasp;
@@ -58,56 +58,4 @@ pub trait Env: Send {
     fn episode_label(&self) -> Option<String> {
         None
     }
-}
-
-/// Step several envs, on threads when there are at least two.
-/// `obs` is `envs.len() * n_inputs` long, row `i` is env `i`'s observation.
-pub fn step_all<E: Env>(
-    envs: &mut [E],
-    actions: &[Vec<usize>],
-    obs: &mut [f32],
-    threads: usize,
-) -> Vec<Result<StepOutcome, EnvError>> {
-    assert_eq!(envs.len(), actions.len());
-    let k = envs.len();
-    if k == 0 {
-        return Vec::new();
-    }
-    let n_in = obs.len() / k;
-    if threads <= 1 || k == 1 {
-        return envs
-            .iter_mut()
-            .zip(actions)
-            .zip(obs.chunks_mut(n_in))
-            .map(|((e, a), o)| e.step(a, o))
-            .collect();
-    }
-    let per = k.div_ceil(threads);
-    let mut results: Vec<Result<StepOutcome, EnvError>> = Vec::with_capacity(k);
-    let run = |es: &mut [E], acts: &[Vec<usize>], os: &mut [f32]| {
-        es.iter_mut()
-            .zip(acts)
-            .zip(os.chunks_mut(n_in))
-            .map(|((e, a), o)| e.step(a, o))
-            .collect::<Vec<_>>()
-    };
-    std::thread::scope(|s| {
-        let mut chunks: Vec<_> = envs
-            .chunks_mut(per)
-            .zip(actions.chunks(per))
-            .zip(obs.chunks_mut(per * n_in))
-            .collect();
-        // The calling thread steps the last chunk itself: one spawn fewer per step.
-        let ((last_e, last_a), last_o) = chunks.pop().expect("k > 0");
-        let handles: Vec<_> = chunks
-            .into_iter()
-            .map(|((es, acts), os)| s.spawn(move || run(es, acts, os)))
-            .collect();
-        let mine = run(last_e, last_a, last_o);
-        for h in handles {
-            results.extend(h.join().expect("env thread panicked"));
-        }
-        results.extend(mine);
-    });
-    results
 }

@@ -12,7 +12,7 @@ enum Cmd {
 
 enum Reply {
     Step(Vec<(Result<StepOutcome, EnvError>, Vec<f32>)>),
-    Reset(Result<(), EnvError>, Vec<f32>),
+    Reset(Result<(), EnvError>, Vec<f32>, Option<String>),
 }
 
 struct Worker {
@@ -45,7 +45,7 @@ fn serve<E: Env>(envs: &mut [E], n_in: usize, rx: Receiver<Cmd>, tx: Sender<Repl
             Cmd::Reset(i) => {
                 let mut o = vec![0f32; n_in];
                 let r = envs[i].reset(&mut o);
-                Reply::Reset(r, o)
+                Reply::Reset(r, o, envs[i].episode_label())
             }
         };
         if tx.send(reply).is_err() {
@@ -99,19 +99,23 @@ impl<E: Env> Pool<'_, E> {
             .position(|w| i >= w.start && i < w.start + w.len)
     }
 
-    /// Reset env `i`, writing its first observation into `obs`.
-    pub fn reset(&mut self, i: usize, obs: &mut [f32]) -> Result<(), EnvError> {
+    /// Reset env `i`, writing its first observation into `obs`; returns the new
+    /// episode's label (`Env::episode_label`).
+    pub fn reset(&mut self, i: usize, obs: &mut [f32]) -> Result<Option<String>, EnvError> {
         match self.owner(i) {
-            None => self.local[i].reset(obs),
+            None => {
+                self.local[i].reset(obs)?;
+                Ok(self.local[i].episode_label())
+            }
             Some(w) => {
                 let wk = &self.workers[w];
                 wk.tx
                     .send(Cmd::Reset(i - wk.start))
                     .map_err(|_| EnvError::Other("env worker stopped".into()))?;
                 match wk.rx.recv() {
-                    Ok(Reply::Reset(r, o)) => {
+                    Ok(Reply::Reset(r, o, label)) => {
                         obs.copy_from_slice(&o);
-                        r
+                        r.map(|()| label)
                     }
                     _ => Err(EnvError::Other("env worker stopped".into())),
                 }

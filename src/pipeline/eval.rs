@@ -1,17 +1,12 @@
 //! `curriculum eval`: greedy success rate of a checkpoint on its task.
 use crate::agent::config::AgentConfig;
+use crate::agent::train::LabelStats;
 use crate::checkpoint::Checkpoint;
-use crate::env::{step_all, Env, Task};
+use crate::env::{Env, Task};
 use crate::hand::Hand;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
-
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct PerObject {
-    pub episodes: u64,
-    pub successes: u64,
-}
 
 #[derive(Debug, Clone, Serialize)]
 pub struct EvalReport {
@@ -22,7 +17,7 @@ pub struct EvalReport {
     pub mean_reward: f64,
     pub mean_length: f64,
     pub unstable: u64,
-    pub per_object: BTreeMap<String, PerObject>,
+    pub per_object: BTreeMap<String, LabelStats>,
     pub task: Task,
     pub steps_per_second: f64,
 }
@@ -71,84 +66,21 @@ pub fn evaluate(
             path.display()
         )));
     }
-    let n_in = layout.n_inputs();
-    let k = envs.len();
-    let mut obs = vec![0f32; k * n_in];
-    let mut next = vec![0f32; k * n_in];
-    let mut running: Vec<Option<(f64, u64, String)>> = vec![None; k];
-    let mut started = 0;
-    let mut report = EvalReport {
-        checkpoint: path.display().to_string(),
-        episodes: 0,
-        successes: 0,
-        success_rate: 0.0,
-        mean_reward: 0.0,
-        mean_length: 0.0,
-        unstable: 0,
-        per_object: BTreeMap::new(),
-        task: task.clone(),
-        steps_per_second: 0.0,
-    };
     let t0 = std::time::Instant::now();
-    let mut steps = 0u64;
-    for i in 0..k {
-        if started < episodes {
-            envs[i].reset(&mut obs[i * n_in..(i + 1) * n_in])?;
-            running[i] = Some((0.0, 0, envs[i].episode_label().unwrap_or_default()));
-            started += 1;
-        }
-    }
-    let (mut total_len, mut total_rew) = (0u64, 0.0);
-    loop {
-        let active: Vec<usize> = (0..k).filter(|&i| running[i].is_some()).collect();
-        if active.is_empty() {
-            break;
-        }
-        let batch: Vec<f32> = active
-            .iter()
-            .flat_map(|&i| obs[i * n_in..(i + 1) * n_in].iter().copied())
-            .collect();
-        let acted = agent.act(&batch, None);
-        let results: Vec<_> = if active.len() == k {
-            step_all(&mut envs, &acted.actions, &mut next, k.min(2))
-        } else {
-            active
-                .iter()
-                .zip(&acted.actions)
-                .map(|(&i, a)| envs[i].step(a, &mut next[i * n_in..(i + 1) * n_in]))
-                .collect()
-        };
-        for (&i, r) in active.iter().zip(results) {
-            let out = r?;
-            steps += 1;
-            let run = running[i].as_mut().expect("active");
-            run.0 += out.reward as f64;
-            run.1 += 1;
-            obs[i * n_in..(i + 1) * n_in].copy_from_slice(&next[i * n_in..(i + 1) * n_in]);
-            if out.done() || out.unstable {
-                let (rew, len, label) = running[i].take().expect("active");
-                report.episodes += 1;
-                report.successes += out.success as u64;
-                report.unstable += out.unstable as u64;
-                total_len += len;
-                total_rew += rew;
-                let po = report.per_object.entry(label).or_default();
-                po.episodes += 1;
-                po.successes += out.success as u64;
-                if started < episodes {
-                    envs[i].reset(&mut obs[i * n_in..(i + 1) * n_in])?;
-                    running[i] = Some((0.0, 0, envs[i].episode_label().unwrap_or_default()));
-                    started += 1;
-                }
-            }
-        }
-    }
-    let n = report.episodes.max(1) as f64;
-    report.success_rate = report.successes as f64 / n;
-    report.mean_reward = total_rew / n;
-    report.mean_length = total_len as f64 / n;
-    report.steps_per_second = steps as f64 / t0.elapsed().as_secs_f64().max(1e-9);
-    Ok(report)
+    let threads = envs.len().min(2);
+    let sum = crate::agent::train::evaluate(&mut agent, &mut envs, episodes, threads)?;
+    Ok(EvalReport {
+        checkpoint: path.display().to_string(),
+        episodes: sum.episodes,
+        successes: sum.successes,
+        success_rate: sum.success_rate,
+        mean_reward: sum.mean_reward,
+        mean_length: sum.mean_length,
+        unstable: sum.unstable,
+        per_object: sum.per_label,
+        task,
+        steps_per_second: sum.steps as f64 / t0.elapsed().as_secs_f64().max(1e-9),
+    })
 }
 
 pub fn render(r: &EvalReport) -> String {
