@@ -42,55 +42,29 @@ impl MovingRate {
     }
 }
 
-/// One CSV row.
+/// One CSV row: an episode's metrics and the moving success rate after it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Row {
-    pub episode: u64,
-    pub env: usize,
-    pub total_reward: f64,
-    pub success: bool,
-    pub length: u64,
-    pub mean_max_q: f64,
-    pub epsilon: f64,
-    pub mean_loss: f64,
-    pub steps: u64,
-    pub updates: u64,
-    pub unstable: bool,
+    pub metrics: EpisodeMetrics,
     pub success_rate: f64,
 }
 
 impl Row {
-    pub fn from_metrics(m: &EpisodeMetrics, success_rate: f64) -> Row {
-        Row {
-            episode: m.episode,
-            env: m.env,
-            total_reward: m.total_reward,
-            success: m.success,
-            length: m.length,
-            mean_max_q: m.mean_max_q,
-            epsilon: m.epsilon,
-            mean_loss: m.mean_loss,
-            steps: m.steps,
-            updates: m.updates,
-            unstable: m.unstable,
-            success_rate,
-        }
-    }
-
     pub fn to_csv(&self) -> String {
+        let m = &self.metrics;
         format!(
             "{},{},{:.4},{},{},{:.5},{:.5},{:.6},{},{},{},{:.4}",
-            self.episode,
-            self.env,
-            self.total_reward,
-            self.success as u8,
-            self.length,
-            self.mean_max_q,
-            self.epsilon,
-            self.mean_loss,
-            self.steps,
-            self.updates,
-            self.unstable as u8,
+            m.episode,
+            m.env,
+            m.total_reward,
+            m.success as u8,
+            m.length,
+            m.mean_max_q,
+            m.epsilon,
+            m.mean_loss,
+            m.steps,
+            m.updates,
+            m.unstable as u8,
             self.success_rate
         )
     }
@@ -101,17 +75,19 @@ impl Row {
             return None;
         }
         Some(Row {
-            episode: f[0].parse().ok()?,
-            env: f[1].parse().ok()?,
-            total_reward: f[2].parse().ok()?,
-            success: f[3] == "1",
-            length: f[4].parse().ok()?,
-            mean_max_q: f[5].parse().ok()?,
-            epsilon: f[6].parse().ok()?,
-            mean_loss: f[7].parse().unwrap_or(f64::NAN),
-            steps: f[8].parse().ok()?,
-            updates: f[9].parse().ok()?,
-            unstable: f[10] == "1",
+            metrics: EpisodeMetrics {
+                episode: f[0].parse().ok()?,
+                env: f[1].parse().ok()?,
+                total_reward: f[2].parse().ok()?,
+                success: f[3] == "1",
+                length: f[4].parse().ok()?,
+                mean_max_q: f[5].parse().ok()?,
+                epsilon: f[6].parse().ok()?,
+                mean_loss: f[7].parse().unwrap_or(f64::NAN),
+                steps: f[8].parse().ok()?,
+                updates: f[9].parse().ok()?,
+                unstable: f[10] == "1",
+            },
             success_rate: f[11].parse().ok()?,
         })
     }
@@ -130,7 +106,10 @@ pub fn truncate_csv(path: &Path, keep: u64) -> std::io::Result<Vec<Row>> {
     } else {
         Vec::new()
     };
-    let rows: Vec<Row> = rows.into_iter().filter(|r| r.episode < keep).collect();
+    let rows: Vec<Row> = rows
+        .into_iter()
+        .filter(|r| r.metrics.episode < keep)
+        .collect();
     let mut text = String::from(CSV_HEADER);
     text.push('\n');
     for r in &rows {
@@ -167,7 +146,7 @@ impl CsvWriter {
 pub fn first_reaching(rows: &[Row], level: f64, window: usize) -> Option<u64> {
     let mut m = MovingRate::new(window);
     for (i, r) in rows.iter().enumerate() {
-        m.push(r.success);
+        m.push(r.metrics.success);
         if m.full() && m.rate() >= level {
             return Some(i as u64 + 1);
         }
@@ -181,14 +160,14 @@ pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> 
     use plotters::prelude::*;
     // Several envs finish episodes slightly out of order; plot in episode order.
     let mut sorted = rows.to_vec();
-    sorted.sort_by_key(|r| r.episode);
+    sorted.sort_by_key(|r| r.metrics.episode);
     let rows = &sorted[..];
     let root = SVGBackend::new(path, (900, 720)).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(title, ("sans-serif", 20))?;
     let panels = root.split_evenly((3, 1));
     let n = rows.len().max(2) as f64;
-    let x = |r: &Row| r.episode as f64;
+    let x = |r: &Row| r.metrics.episode as f64;
     type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
     let series: [Series; 3] = [
         (
@@ -198,7 +177,9 @@ pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> 
         ),
         (
             "episode reward",
-            rows.iter().map(|r| (x(r), r.total_reward)).collect(),
+            rows.iter()
+                .map(|r| (x(r), r.metrics.total_reward))
+                .collect(),
             RGBColor(44, 160, 44),
         ),
         (
@@ -207,8 +188,8 @@ pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> 
                 .map(|r| {
                     (
                         x(r),
-                        if r.mean_max_q.is_finite() {
-                            r.mean_max_q
+                        if r.metrics.mean_max_q.is_finite() {
+                            r.metrics.mean_max_q
                         } else {
                             0.0
                         },

@@ -263,7 +263,7 @@ stages:
         "{text}"
     );
     let rows = curriculum::metrics::read_csv(&ck.join("tiny/long/metrics.csv")).unwrap();
-    let eps: Vec<u64> = rows.iter().map(|r| r.episode).collect();
+    let eps: Vec<u64> = rows.iter().map(|r| r.metrics.episode).collect();
     let mut sorted = eps.clone();
     sorted.sort();
     assert_eq!(

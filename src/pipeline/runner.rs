@@ -744,7 +744,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
     let mut reached_at = None;
     let mut finished_count = 0u64;
     for r in &rows {
-        rate.push(r.success);
+        rate.push(r.metrics.success);
         finished_count += 1;
         if reached_at.is_none() && met(&rate) {
             reached_at = Some(finished_count);
@@ -809,7 +809,10 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             Some(&STOP),
             |m| {
                 rate.push(m.success);
-                let row = Row::from_metrics(m, rate.rate());
+                let row = Row {
+                    metrics: m.clone(),
+                    success_rate: rate.rate(),
+                };
                 if let Err(e) = csv.write(&row) {
                     write_err = Some(e);
                     return crate::agent::train::Control::Stop;
@@ -944,7 +947,7 @@ fn entry_seconds(sh: &Shared, name: &str, resume: bool) -> f64 {
 /// episodes run on several envs can finish out of order, so resume from the first gap.
 fn first_unfinished(path: &Path, from: u64) -> anyhow::Result<u64> {
     let rows = crate::metrics::read_csv(path)?;
-    let done: BTreeSet<u64> = rows.iter().map(|r| r.episode).collect();
+    let done: BTreeSet<u64> = rows.iter().map(|r| r.metrics.episode).collect();
     let mut e = from;
     while done.contains(&e) {
         e += 1;
