@@ -122,6 +122,18 @@ pub struct EvalArgs {
     /// Place the object uniformly within this radius (m) of its spot.
     #[arg(long)]
     pub placement_radius: Option<f64>,
+    /// Override the reward: lift_delta, height or all_distal_touch (success then needs
+    /// every enabled finger's fingertip sensor touching at the goal).
+    #[arg(long)]
+    pub reward: Option<String>,
+    /// Override the action mode: single (one argmax over all outputs) or simultaneous
+    /// (one argmax per actuator, all applied at once).
+    #[arg(long)]
+    pub mode: Option<String>,
+    /// Act ε-greedily with this ε on every actuator instead of greedily (the DQN
+    /// literature evaluates with 0.05); shows whether a greedy failure is a loop.
+    #[arg(long, default_value_t = 0.0)]
+    pub epsilon: f64,
     /// Envs evaluated together.
     #[arg(long, default_value_t = 2)]
     pub envs: usize,

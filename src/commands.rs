@@ -457,10 +457,33 @@ fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
             }
         }
     };
+    let reward: Option<crate::env::task::RewardKind> = match &a.reward {
+        None => None,
+        Some(s) => Some(serde_yaml::from_str(s.trim()).map_err(|_| {
+            bad_input(format!(
+                "--reward: unknown reward `{s}` (lift_delta, height, all_distal_touch)"
+            ))
+        })?),
+    };
+    if !(0.0..=1.0).contains(&a.epsilon) {
+        return Err(bad_input(format!(
+            "--epsilon {}: must be in [0, 1]",
+            a.epsilon
+        )));
+    }
+    let mode: Option<crate::agent::config::ActionMode> = match &a.mode {
+        None => None,
+        Some(s) => Some(serde_yaml::from_str(s.trim()).map_err(|_| {
+            bad_input(format!("--mode: unknown mode `{s}` (single, simultaneous)"))
+        })?),
+    };
     let r = crate::pipeline::eval::evaluate(
         &a.checkpoint,
         None,
         |t| {
+            if let Some(r) = reward {
+                t.reward = r;
+            }
             if let Some(o) = object {
                 t.object = o;
             }
@@ -482,6 +505,10 @@ fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
                     ..Default::default()
                 });
             }
+        },
+        crate::pipeline::eval::Acting {
+            mode,
+            epsilon: a.epsilon,
         },
         a.episodes,
         a.seed,

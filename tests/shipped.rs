@@ -32,6 +32,7 @@ fn shipped_e8_checkpoint_fits_the_hand_and_lifts() {
         &shipped(),
         None,
         |t| t.placement_radius = 0.005,
+        Default::default(),
         6,
         99,
         2,

@@ -244,7 +244,21 @@ pub fn evaluate<E: Env>(
     episodes: u64,
     threads: usize,
 ) -> Result<EvalSummary, EnvError> {
+    evaluate_eps(agent, envs, episodes, threads, 0.0)
+}
+
+/// Evaluation with a fixed ε on every actuator (0 = greedy, the agent's RNG untouched);
+/// the DQN literature's ε = 0.05 evaluation shows whether a greedy failure is a
+/// deterministic loop (e.g. pushing a joint target that is already at its limit).
+pub fn evaluate_eps<E: Env>(
+    agent: &mut Agent,
+    envs: &mut [E],
+    episodes: u64,
+    threads: usize,
+    epsilon: f64,
+) -> Result<EvalSummary, EnvError> {
     let k = envs.len();
+    let eps_row = vec![epsilon; agent.layout().n_actuators()];
     let n_in = agent.layout().n_inputs();
     crate::env::pool::with_pool(envs, n_in, threads, |pool| {
         let mut obs = vec![0f32; k * n_in];
@@ -279,7 +293,8 @@ pub fn evaluate<E: Env>(
                 .iter()
                 .flat_map(|&i| obs[i * n_in..(i + 1) * n_in].iter().copied())
                 .collect();
-            let acted = agent.act(&batch_obs, None);
+            let eps = vec![eps_row.clone(); active.len()];
+            let acted = agent.act(&batch_obs, (epsilon > 0.0).then_some(eps.as_slice()));
             let results = pool.step(&active, &acted.actions, &mut next);
             for (&i, res) in active.iter().zip(results) {
                 let out = res?;

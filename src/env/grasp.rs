@@ -61,6 +61,8 @@ pub struct GraspEnv {
     objects: Vec<ObjectChoice>,
     current: Option<usize>,
     prev_obj_z: f64,
+    /// Fraction of distal sensors touching after the last step (for `touch_shaping`).
+    prev_touch: f64,
     t: usize,
     hold: usize,
     reached_goal: bool,
@@ -222,6 +224,7 @@ impl GraspEnv {
             objects,
             current: None,
             prev_obj_z: 0.0,
+            prev_touch: 0.0,
             t: 0,
             hold: 0,
             reached_goal: false,
@@ -292,6 +295,13 @@ impl GraspEnv {
             };
             i += 1;
         }
+    }
+
+    /// Fraction of the enabled fingers' distal sensors that touch (0 with no fingers).
+    fn distal_fraction(&self) -> f64 {
+        let sd = self.data.sensordata();
+        let n = self.distal.iter().filter(|&&a| sd[a] > 0.0).count();
+        n as f64 / self.distal.len().max(1) as f64
     }
 
     fn all_distal_touch(&self) -> bool {
@@ -387,6 +397,7 @@ impl Env for GraspEnv {
         self.hold = 0;
         self.reached_goal = false;
         self.prev_obj_z = self.data.xpos(self.object_body)[2];
+        self.prev_touch = self.distal_fraction();
         self.write_obs(obs);
         Ok(())
     }
@@ -422,11 +433,16 @@ impl Env for GraspEnv {
         let z = self.data.xpos(self.object_body)[2];
         let unstable =
             report.unstable() || !z.is_finite() || self.data.qpos().iter().any(|v| !v.is_finite());
-        let (reward, terminated, success) = if unstable {
+        let (mut reward, terminated, success) = if unstable {
             (0.0, false, false)
         } else {
             self.reward(z)
         };
+        if self.task.touch_shaping > 0.0 && !unstable {
+            let now = self.distal_fraction();
+            reward += (self.task.touch_shaping * (now - self.prev_touch)) as f32;
+            self.prev_touch = now;
+        }
         self.prev_obj_z = z;
         self.write_obs(obs);
         let truncated = !terminated && (unstable || self.t >= self.task.steps);

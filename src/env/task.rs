@@ -216,9 +216,19 @@ pub struct Task {
     /// Object placement: uniformly within this radius (m) of the nominal spot.
     pub placement_radius: f64,
     pub shaking: Option<Shaking>,
+    /// Potential-based shaping on fingertip contact (0 = off): every step adds
+    /// `touch_shaping * (phi' - phi)`, phi = the fraction of enabled fingers whose distal
+    /// sensor touches. Success is unchanged; only the learning signal gets denser.
+    /// (Not serialised while 0, so stage fingerprints from before it existed still hold.)
+    #[serde(skip_serializing_if = "is_zero")]
+    pub touch_shaping: f64,
     /// Override the hand's action step sizes.
     pub joint_step: Option<f64>,
     pub arm_step: Option<f64>,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for Task {
@@ -236,6 +246,7 @@ impl Default for Task {
             preshape: BTreeMap::new(),
             placement_radius: 0.0,
             shaking: None,
+            touch_shaping: 0.0,
             joint_step: None,
             arm_step: None,
         }
@@ -255,6 +266,13 @@ impl Task {
         }
         if self.substeps == 0 {
             return Err(format!("{}: must be at least 1", k("substeps")));
+        }
+        if !(self.touch_shaping.is_finite() && self.touch_shaping >= 0.0) {
+            return Err(format!(
+                "{}: must be a number >= 0 (got {})",
+                k("touch_shaping"),
+                self.touch_shaping
+            ));
         }
         if self.ops != 2 && self.ops != 3 {
             return Err(format!("{}: must be 2 or 3 (got {})", k("ops"), self.ops));

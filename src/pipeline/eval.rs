@@ -1,5 +1,5 @@
 //! `curriculum eval`: greedy success rate of a checkpoint on its task.
-use crate::agent::config::AgentConfig;
+use crate::agent::config::{ActionMode, AgentConfig};
 use crate::agent::train::LabelStats;
 use crate::checkpoint::Checkpoint;
 use crate::env::{Env, Task};
@@ -19,14 +19,29 @@ pub struct EvalReport {
     pub unstable: u64,
     pub per_object: BTreeMap<String, LabelStats>,
     pub task: Task,
+    pub mode: ActionMode,
+    /// 0 = greedy.
+    pub epsilon: f64,
     pub steps_per_second: f64,
 }
 
-/// Evaluate greedily for `episodes` episodes on `task` (None: the checkpoint's own).
+/// How the evaluated agent acts.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Acting {
+    /// Override the checkpoint's action mode.
+    pub mode: Option<ActionMode>,
+    /// ε on every actuator (0 = greedy).
+    pub epsilon: f64,
+}
+
+/// Evaluate for `episodes` episodes on `task` (None: the checkpoint's own), greedily in
+/// the checkpoint's action mode unless `acting` says otherwise.
+#[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     path: &Path,
     task: Option<Task>,
     overrides: impl FnOnce(&mut Task),
+    acting: Acting,
     episodes: u64,
     seed: u64,
     n_envs: usize,
@@ -54,8 +69,12 @@ pub fn evaluate(
         .and_then(|v| serde_json::from_value(v).ok())
         .unwrap_or_default();
     cfg.hidden = ck.meta.hidden.clone();
+    if let Some(m) = acting.mode {
+        cfg.mode = m;
+    }
     // Acting only: a tiny replay memory is enough.
     cfg.replay.capacity = cfg.batch.max(1);
+    let mode = cfg.mode;
     let layout = ck.meta.layout.clone();
     let mut agent = super::nets::agent_from(&ck, cfg, layout.clone(), seed, false)?;
     let mut envs =
@@ -68,7 +87,13 @@ pub fn evaluate(
     }
     let t0 = std::time::Instant::now();
     let threads = envs.len().min(2);
-    let sum = crate::agent::train::evaluate(&mut agent, &mut envs, episodes, threads)?;
+    let sum = crate::agent::train::evaluate_eps(
+        &mut agent,
+        &mut envs,
+        episodes,
+        threads,
+        acting.epsilon,
+    )?;
     Ok(EvalReport {
         checkpoint: path.display().to_string(),
         episodes: sum.episodes,
@@ -79,14 +104,21 @@ pub fn evaluate(
         unstable: sum.unstable,
         per_object: sum.per_label,
         task,
+        mode,
+        epsilon: acting.epsilon,
         steps_per_second: sum.steps as f64 / t0.elapsed().as_secs_f64().max(1e-9),
     })
 }
 
 pub fn render(r: &EvalReport) -> String {
     let mut s = format!(
-        "{}: greedy success {}/{} = {:.1}%, mean reward {:.2}, mean length {:.1} steps{}\n",
+        "{}: {} success {}/{} = {:.1}%, mean reward {:.2}, mean length {:.1} steps{}\n",
         r.checkpoint,
+        if r.epsilon > 0.0 {
+            format!("ε={}", r.epsilon)
+        } else {
+            "greedy".to_string()
+        },
         r.successes,
         r.episodes,
         100.0 * r.success_rate,
