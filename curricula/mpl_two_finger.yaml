@@ -26,6 +26,11 @@ defaults:
 stages:
   e8_cube:
     train: {episodes: 8000, until: {success_rate: 0.9, window: 100}, checkpoint_every: 100}
+  e8_cube_1024:
+    # The study's network size (15-1024-1024-21), everything else as e8_cube: does the
+    # 256-256 net learn as well, and what does the big one cost on this CPU?
+    agent: {hidden: [1024, 1024]}
+    train: {episodes: 8000, until: {success_rate: 0.9, window: 100}, checkpoint_every: 100}
   e11_per_actuator_eps:
     # One epsilon per actuator in Layout order: thumb ABD/MCP/PIP/DIP, index ABD/MCP, arm z.
     # A fixed budget past the end of the epsilon schedule (800 episodes): with `until`
@@ -56,3 +61,21 @@ stages:
     task: {start_height: [0.1, 0.3], object: [cube, sphere, ellipsoid, cuboid]}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
     train: {episodes: 600, until: {success_rate: 0.9, window: 100}}
+  # E13/E14 in the study's single-action mode, from the strong E8 (the simultaneous chain
+  # in mpl_two_to_three.yaml is the one that wins). `copy` makes the middle finger's
+  # Q-values tie with the index finger's and the argmax always picks the index's.
+  e13_add_middle:
+    graft: {from: e8_cube, add: [middle_finger], init: copy}
+  e14_single_mode:
+    from: e13_add_middle
+    fingers: [thumb, index, middle]
+    task: {reward: all_distal_touch}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.3, over_episodes: 600}}
+    train: {episodes: 800, until: {success_rate: 0.8, window: 100}}
+  e14_single_mode_shaped:
+    # The same with a potential-based bonus on fingertip contact (task.touch_shaping).
+    from: e13_add_middle
+    fingers: [thumb, index, middle]
+    task: {reward: all_distal_touch, touch_shaping: 1.0}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.3, over_episodes: 600}}
+    train: {episodes: 800, until: {success_rate: 0.8, window: 100}}

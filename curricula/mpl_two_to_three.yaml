@@ -1,15 +1,21 @@
-# Two fingers to three (the study's E8 -> E9 -> E10 -> E13 -> E14 -> E15):
+# Two fingers to three (the study's E8 -> E9 -> E10 -> E13 -> E14 -> E15), in
+# SIMULTANEOUS action mode (the study's other contribution: one argmax per actuator, all
+# applied every step; it learned as well as single mode, E5):
 #   thumb + index lift the cube, then from random heights, then new shapes; graft the
-#   middle finger onto the trained network (E13: its input columns and output rows copy
-#   the index finger's); train the three-finger lift where reward only counts while all
-#   three distal sensors touch (E14, the study peaked at 7%); then hold under shaking
-#   (E15), next to the two-finger network under the same shaking. E9 and E10 get short
-#   budgets here (curricula/mpl_two_finger.yaml runs them to their targets).
+#   middle finger onto the trained network (E13, `copy`: its input columns and output rows
+#   copy the index finger's); train the three-finger lift where rising and the goal only
+#   count while all three distal sensors touch (E14, the study peaked at 7%); then hold
+#   under shaking (E15), next to the two-finger network under the same shaking.
+# Why simultaneous: with `copy` the middle finger's Q-values equal the index finger's, so
+# in simultaneous mode the new finger closes whenever the index closes and the grafted
+# net already lifts with three fingertips on the cube; in single mode the argmax always
+# prefers the index's copy and the middle finger never moves (docs/results.md, E14).
 name: mpl_two_to_three
 hand: mpl
 seed: 2
 defaults:
   agent:
+    mode: simultaneous
     hidden: [256, 256]
     lr: 0.0001
     loss: huber
@@ -24,34 +30,32 @@ defaults:
 stages:
   e8_two_finger:
     fingers: [thumb, index]
-    train: {episodes: 8000, until: {success_rate: 0.9, window: 100}}
+    train: {episodes: 3000, until: {success_rate: 0.9, window: 100}, checkpoint_every: 100}
   e9_random_height:
     from: e8_two_finger
     task: {start_height: [0.1, 0.3]}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
-    train: {episodes: 600, until: {success_rate: 0.9, window: 100}}
+    train: {episodes: 1200, until: {success_rate: 0.9, window: 100}, checkpoint_every: 100}
   e10_shapes:
     from: e9_random_height
     task: {start_height: [0.1, 0.3], object: [cube, sphere, ellipsoid, cuboid]}
-    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
-    train: {episodes: 600, until: {success_rate: 0.9, window: 100}}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
+    train: {episodes: 1200, until: {success_rate: 0.9, window: 100}, checkpoint_every: 100}
   e13_add_middle:
     graft: {from: e10_shapes, add: [middle_finger], init: copy}
   e14_three_finger:
     from: e13_add_middle
     fingers: [thumb, index, middle]
     task: {reward: all_distal_touch}
-    # Explore the new finger hard, the trained ones gently (Layout order: thumb x4,
-    # index x2, middle, arm z).
-    agent: {replay: {capacity: 100000}, epsilon: {start: 0.3, over_episodes: 1500, per_actuator: [0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 1.0, 0.2]}}
-    train: {episodes: 1500, until: {success_rate: 0.8, window: 100}}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
+    train: {episodes: 1500, until: {success_rate: 0.9, window: 100}, checkpoint_every: 100}
   e15_three_finger_shaking:
     from: e14_three_finger
     task: {reward: all_distal_touch, shaking: {amplitude: 0.15, period: 5, above: 0.1, hold_steps: 50}}
-    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
-    train: {episodes: 800, until: {success_rate: 0.8, window: 100}}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
+    train: {episodes: 800, until: {success_rate: 0.9, window: 100}}
   e15_two_finger_shaking:
     from: e10_shapes
     task: {object: cube, shaking: {amplitude: 0.15, period: 5, above: 0.1, hold_steps: 50}}
-    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
-    train: {episodes: 800, until: {success_rate: 0.8, window: 100}}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
+    train: {episodes: 800, until: {success_rate: 0.9, window: 100}}
