@@ -79,3 +79,16 @@ stages:
     task: {reward: all_distal_touch, touch_shaping: 1.0}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.3, over_episodes: 600}}
     train: {episodes: 800, until: {success_rate: 0.8, window: 100}}
+  # E8 -> E13 -> E14 in simultaneous mode (one argmax per actuator): with `copy` the
+  # middle finger closes whenever the index does, and E14 is learned.
+  e8_cube_simultaneous:
+    agent: {mode: simultaneous}
+    train: {episodes: 3000, until: {success_rate: 0.9, window: 100}, checkpoint_every: 100}
+  e13_middle_simultaneous:
+    graft: {from: e8_cube_simultaneous, add: [middle_finger], init: copy}
+  e14_simultaneous:
+    from: e13_middle_simultaneous
+    fingers: [thumb, index, middle]
+    task: {reward: all_distal_touch}
+    agent: {mode: simultaneous, replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
+    train: {episodes: 1000, until: {success_rate: 0.9, window: 100}}

@@ -103,5 +103,9 @@ fn grafted_simultaneous_e8_lifts_with_three_fingertips_and_single_mode_does_not(
     use curriculum::agent::config::ActionMode;
     assert_eq!(rates[0].0, ActionMode::Simultaneous);
     assert!(rates[0].1 >= 0.75, "simultaneous + copy: {rates:?}");
-    assert_eq!(rates[1], (ActionMode::Single, 0.0), "single + copy: {rates:?}");
+    assert_eq!(
+        rates[1],
+        (ActionMode::Single, 0.0),
+        "single + copy: {rates:?}"
+    );
 }

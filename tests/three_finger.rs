@@ -24,7 +24,11 @@ fn run(e: &mut GraspEnv, close: &[&str], close_steps: usize) -> (bool, f64) {
     e.reset(&mut obs).unwrap();
     let (mut t, mut total) = (0, 0.0);
     loop {
-        let a = if t < close_steps { close[t % close.len()] } else { up };
+        let a = if t < close_steps {
+            close[t % close.len()]
+        } else {
+            up
+        };
         let o = e.step(&[a], &mut obs).unwrap();
         total += o.reward as f64;
         t += 1;
@@ -44,9 +48,19 @@ fn three_finger_task() -> Task {
 #[test]
 fn scripted_three_finger_lift_with_all_fingertips_succeeds() {
     let mut e = env("mpl", &THREE, &three_finger_task(), 7);
-    let close = ["A_index_MCP:+", "A_thumb_MCP:+", "A_thumb_PIP:+", "A_middle_MCP:+"];
+    let close = [
+        "A_index_MCP:+",
+        "A_thumb_MCP:+",
+        "A_thumb_PIP:+",
+        "A_middle_MCP:+",
+    ];
     let (success, _) = run(&mut e, &close, 30);
-    assert!(success, "not lifted: object at {:?}, distal {:?}", e.object_pos(), distal(&e));
+    assert!(
+        success,
+        "not lifted: object at {:?}, distal {:?}",
+        e.object_pos(),
+        distal(&e)
+    );
     assert!(e.object_pos()[2] > 0.25);
     assert!(distal(&e).iter().all(|&v| v > 0.0), "{:?}", distal(&e));
 }
@@ -68,7 +82,12 @@ fn two_finger_lift_does_not_count_when_the_middle_finger_is_enabled() {
 
 #[test]
 fn touch_shaping_adds_its_potential_difference_and_keeps_success() {
-    let close = ["A_index_MCP:+", "A_thumb_MCP:+", "A_thumb_PIP:+", "A_middle_MCP:+"];
+    let close = [
+        "A_index_MCP:+",
+        "A_thumb_MCP:+",
+        "A_thumb_PIP:+",
+        "A_middle_MCP:+",
+    ];
     let mut plain = env("mpl", &THREE, &three_finger_task(), 7);
     let (ok_plain, r_plain) = run(&mut plain, &close, 30);
     let w = 2.5;
