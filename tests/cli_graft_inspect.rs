@@ -180,3 +180,41 @@ fn bad_graft_requests_fail_cleanly_and_change_no_file() {
         .arg(dir.path().join("trunc.safetensors")));
     assert_eq!(code, 2, "{err}");
 }
+
+#[test]
+fn eval_overrides_are_checked_and_shown() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = make(dir.path(), "mpl", &["thumb", "index"]);
+    for (args, want) in [
+        (
+            vec!["--reward", "touchy"],
+            "--reward: unknown reward `touchy`",
+        ),
+        (vec!["--mode", "both"], "--mode: unknown mode `both`"),
+        (vec!["--epsilon", "1.5"], "--epsilon 1.5: must be in [0, 1]"),
+    ] {
+        let (code, out, err) = run(bin().arg("eval").arg(&src).args(&args));
+        assert_eq!(code, 2, "{args:?}: {out}{err}");
+        assert!(err.contains(want), "{args:?}: expected `{want}` in: {err}");
+    }
+    // A random net, two short episodes: the report says how it acted.
+    let (code, out, err) = run(bin().arg("eval").arg(&src).args([
+        "--episodes",
+        "2",
+        "--steps",
+        "5",
+        "--mode",
+        "simultaneous",
+        "--epsilon",
+        "0.05",
+        "--reward",
+        "all_distal_touch",
+        "--json",
+    ]));
+    assert_eq!(code, 0, "{out}{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["mode"], "simultaneous");
+    assert_eq!(v["epsilon"], 0.05);
+    assert_eq!(v["task"]["reward"], "all_distal_touch");
+    assert_eq!(v["episodes"], 2);
+}
