@@ -1,0 +1,136 @@
+//! Surveys, not checks (ignored by default): docs/results.md quotes their output.
+//!     cargo test --release --test surveys -- --ignored --nocapture
+mod common;
+use common::{close_then_lift, env};
+use curriculum::env::task::{ObjectChoice, ObjectSpec, Shape};
+use curriculum::env::Task;
+
+#[test]
+#[ignore]
+fn survey_scripted_lifts_per_shape() {
+    let setups: [(&[&str], &[&str]); 3] = [
+        (
+            &["thumb", "index"],
+            &["A_index_MCP:+", "A_thumb_MCP:+", "A_thumb_PIP:+"],
+        ),
+        (
+            &["thumb", "index", "middle"],
+            &[
+                "A_index_MCP:+",
+                "A_thumb_MCP:+",
+                "A_thumb_PIP:+",
+                "A_middle_MCP:+",
+            ],
+        ),
+        (
+            &["thumb", "index", "middle"],
+            &[
+                "A_index_MCP:+",
+                "A_thumb_MCP:+",
+                "A_middle_MCP:+",
+                "A_thumb_DIP:+",
+            ],
+        ),
+    ];
+    for shape in [Shape::Cube, Shape::Cuboid, Shape::Sphere, Shape::Ellipsoid] {
+        for (fingers, close) in setups {
+            let mut row = Vec::new();
+            for close_steps in [20, 30, 45, 60, 90] {
+                let task = Task {
+                    object: ObjectChoice::One(ObjectSpec::Shape(shape)),
+                    ..Task::default()
+                };
+                let mut e = env("mpl", fingers, &task, 7);
+                let o = close_then_lift(&mut e, close, close_steps);
+                row.push(format!(
+                    "{close_steps}: {} (z {:.3})",
+                    if o.success { "lifted" } else { "failed" },
+                    e.object_pos()[2]
+                ));
+            }
+            println!(
+                "{:<9} {} fingers, close {:?}: {}",
+                shape.name(),
+                fingers.len(),
+                close,
+                row.join(", ")
+            );
+        }
+    }
+}
+
+/// A survey (ignored by default): the shipped single-mode E8 net, grafted with the middle
+/// finger (`copy`), acts greedily except that `A_middle_MCP:+` is forced at the listed
+/// steps. Which injections give a lift with all three fingertips on the cube?
+///     cargo test --release --test surveys -- --ignored --nocapture
+#[test]
+#[ignore]
+fn survey_middle_presses_injected_into_the_grafted_single_mode_e8() {
+    use curriculum::agent::config::AgentConfig;
+    use curriculum::checkpoint::Checkpoint;
+    use curriculum::env::task::RewardKind;
+    use curriculum::env::Env;
+    use curriculum::hand::Hand;
+    let hand = Hand::by_name("mpl").unwrap();
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("checkpoints/examples/mpl_e8_thumb_index.safetensors");
+    let ck = Checkpoint::load(&path).unwrap();
+    let three: Vec<String> = ["thumb", "index", "middle"].map(String::from).to_vec();
+    let ck = curriculum::surgery::graft_to_fingers(
+        &ck,
+        &hand,
+        &three,
+        curriculum::surgery::Init::Copy,
+        "survey",
+        None,
+    )
+    .unwrap()
+    .unwrap();
+    let mut cfg: AgentConfig = serde_json::from_value(ck.meta.agent.clone().unwrap()).unwrap();
+    cfg.hidden = ck.meta.hidden.clone();
+    cfg.replay.capacity = cfg.batch;
+    let layout = ck.meta.layout.clone();
+    let mut agent =
+        curriculum::pipeline::nets::agent_from(&ck, cfg, layout.clone(), 1, false).unwrap();
+    let task = Task {
+        reward: RewardKind::AllDistalTouch,
+        ..Task::default()
+    };
+    let mid = layout.output_index("A_middle_MCP:+").unwrap();
+    let injections: [&[usize]; 7] = [
+        &[],
+        &[0],
+        &[0, 1],
+        &[0, 1, 2],
+        &[0, 1, 2, 3],
+        &[5, 6],
+        &[10, 11, 12],
+    ];
+    for inject in injections {
+        let mut e = env("mpl", &["thumb", "index", "middle"], &task, 7);
+        let mut obs = vec![0.0; layout.n_inputs()];
+        e.reset(&mut obs).unwrap();
+        let mut t = 0;
+        loop {
+            let a = if inject.contains(&t) {
+                mid
+            } else {
+                agent.act(&obs, None).actions[0][0]
+            };
+            let o = e.step(&[a], &mut obs).unwrap();
+            t += 1;
+            if o.done() {
+                let d: Vec<String> = ["S_thumb_distal", "S_index_distal", "S_middle_distal"]
+                    .iter()
+                    .map(|s| format!("{:.1}", e.sensor(s).unwrap()))
+                    .collect();
+                println!(
+                    "middle+ at steps {inject:?}: {} after {t} steps, object z {:.3}, distal touch {d:?}",
+                    if o.success { "three-fingertip lift" } else { "failed" },
+                    e.object_pos()[2]
+                );
+                break;
+            }
+        }
+    }
+}
