@@ -35,11 +35,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                 "{}: ok ({} stages: {})",
                 file.display(),
                 cur.stages.len(),
-                cur.stages
-                    .iter()
-                    .map(|s| s.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                cur.stage_names()
             );
             Ok(0)
         }
@@ -428,6 +424,18 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
     Ok(0)
 }
 
+/// A flag's value as one of a serde enum's snake_case names; the error names the flag,
+/// the value and the choices.
+fn parse_choice<T: serde::de::DeserializeOwned>(
+    flag: &str,
+    what: &str,
+    value: &str,
+    choices: &str,
+) -> anyhow::Result<T> {
+    serde_yaml::from_str(value.trim())
+        .map_err(|_| bad_input(format!("{flag}: unknown {what} `{value}` ({choices})")))
+}
+
 fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
     use crate::env::task::{ObjectChoice, ObjectSpec, Shape, ValueOrRange};
     let object = match &a.object {
@@ -435,7 +443,12 @@ fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
         Some(s) => {
             let mut v = Vec::new();
             for part in s.split(',') {
-                let shape: Shape = serde_yaml::from_str(part.trim()).map_err(|_| bad_input(format!("--object: unknown shape `{part}` (sphere, cube, ellipsoid, cuboid, cylinder)")))?;
+                let shape: Shape = parse_choice(
+                    "--object",
+                    "shape",
+                    part,
+                    "sphere, cube, ellipsoid, cuboid, cylinder",
+                )?;
                 v.push(ObjectSpec::Shape(shape));
             }
             Some(if v.len() == 1 {
@@ -457,26 +470,29 @@ fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
             }
         }
     };
-    let reward: Option<crate::env::task::RewardKind> = match &a.reward {
-        None => None,
-        Some(s) => Some(serde_yaml::from_str(s.trim()).map_err(|_| {
-            bad_input(format!(
-                "--reward: unknown reward `{s}` (lift_delta, height, all_distal_touch)"
-            ))
-        })?),
-    };
+    let reward: Option<crate::env::task::RewardKind> = a
+        .reward
+        .as_deref()
+        .map(|s| {
+            parse_choice(
+                "--reward",
+                "reward",
+                s,
+                "lift_delta, height, all_distal_touch",
+            )
+        })
+        .transpose()?;
     if !(0.0..=1.0).contains(&a.epsilon) {
         return Err(bad_input(format!(
             "--epsilon {}: must be in [0, 1]",
             a.epsilon
         )));
     }
-    let mode: Option<crate::agent::config::ActionMode> = match &a.mode {
-        None => None,
-        Some(s) => Some(serde_yaml::from_str(s.trim()).map_err(|_| {
-            bad_input(format!("--mode: unknown mode `{s}` (single, simultaneous)"))
-        })?),
-    };
+    let mode: Option<crate::agent::config::ActionMode> = a
+        .mode
+        .as_deref()
+        .map(|s| parse_choice("--mode", "mode", s, "single, simultaneous"))
+        .transpose()?;
     let r = crate::pipeline::eval::evaluate(
         &a.checkpoint,
         None,

@@ -1,7 +1,7 @@
 //! Surveys, not checks (ignored by default): docs/results.md quotes their output.
 //!     cargo test --release --test surveys -- --ignored --nocapture
 mod common;
-use common::{close_then_lift, env};
+use common::{close_then_lift, env, three_distal};
 use curriculum::env::task::{ObjectChoice, ObjectSpec, Shape};
 use curriculum::env::Task;
 
@@ -66,7 +66,6 @@ fn survey_scripted_lifts_per_shape() {
 #[test]
 #[ignore]
 fn survey_middle_presses_injected_into_the_grafted_single_mode_e8() {
-    use curriculum::agent::config::AgentConfig;
     use curriculum::checkpoint::Checkpoint;
     use curriculum::env::task::RewardKind;
     use curriculum::env::Env;
@@ -86,12 +85,8 @@ fn survey_middle_presses_injected_into_the_grafted_single_mode_e8() {
     )
     .unwrap()
     .unwrap();
-    let mut cfg: AgentConfig = serde_json::from_value(ck.meta.agent.clone().unwrap()).unwrap();
-    cfg.hidden = ck.meta.hidden.clone();
-    cfg.replay.capacity = cfg.batch;
     let layout = ck.meta.layout.clone();
-    let mut agent =
-        curriculum::pipeline::nets::agent_from(&ck, cfg, layout.clone(), 1, false).unwrap();
+    let mut agent = curriculum::pipeline::nets::acting_agent(&ck, None, 1).unwrap();
     let task = Task {
         reward: RewardKind::AllDistalTouch,
         ..Task::default()
@@ -120,10 +115,7 @@ fn survey_middle_presses_injected_into_the_grafted_single_mode_e8() {
             let o = e.step(&[a], &mut obs).unwrap();
             t += 1;
             if o.done() {
-                let d: Vec<String> = ["S_thumb_distal", "S_index_distal", "S_middle_distal"]
-                    .iter()
-                    .map(|s| format!("{:.1}", e.sensor(s).unwrap()))
-                    .collect();
+                let d: Vec<String> = three_distal(&e).iter().map(|v| format!("{v:.1}")).collect();
                 println!(
                     "middle+ at steps {inject:?}: {} after {t} steps, object z {:.3}, distal touch {d:?}",
                     if o.success { "three-fingertip lift" } else { "failed" },

@@ -2,40 +2,16 @@
 //! controller lifts with all three fingertips touching), the `all_distal_touch` reward
 //! refuses a two-finger lift, and `touch_shaping` adds exactly its potential difference.
 mod common;
-use common::env;
+use common::{close_then_lift_rewarded, env, three_distal as distal};
 use curriculum::env::task::RewardKind;
 use curriculum::env::{Env, GraspEnv, Task};
 
 const THREE: [&str; 3] = ["thumb", "index", "middle"];
 
-fn distal(e: &GraspEnv) -> Vec<f64> {
-    ["S_thumb_distal", "S_index_distal", "S_middle_distal"]
-        .iter()
-        .map(|s| e.sensor(s).unwrap())
-        .collect()
-}
-
-/// Close `close` in turn for `close_steps`, then lift; returns (success, total reward).
+/// Close, then lift; returns (success, total reward).
 fn run(e: &mut GraspEnv, close: &[&str], close_steps: usize) -> (bool, f64) {
-    let l = e.layout().clone();
-    let close: Vec<usize> = close.iter().map(|n| l.output_index(n).unwrap()).collect();
-    let up = l.output_index("A_arm_z:+").unwrap();
-    let mut obs = vec![0.0; l.n_inputs()];
-    e.reset(&mut obs).unwrap();
-    let (mut t, mut total) = (0, 0.0);
-    loop {
-        let a = if t < close_steps {
-            close[t % close.len()]
-        } else {
-            up
-        };
-        let o = e.step(&[a], &mut obs).unwrap();
-        total += o.reward as f64;
-        t += 1;
-        if o.done() {
-            return (o.success, total);
-        }
-    }
+    let (o, total) = close_then_lift_rewarded(e, close, close_steps);
+    (o.success, total)
 }
 
 fn three_finger_task() -> Task {

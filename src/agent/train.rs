@@ -258,7 +258,8 @@ pub fn evaluate_eps<E: Env>(
     epsilon: f64,
 ) -> Result<EvalSummary, EnvError> {
     let k = envs.len();
-    let eps_row = vec![epsilon; agent.layout().n_actuators()];
+    // Every env's per-actuator ε (only read when ε > 0; k rows cover any active subset).
+    let eps = vec![vec![epsilon; agent.layout().n_actuators()]; k];
     let n_in = agent.layout().n_inputs();
     crate::env::pool::with_pool(envs, n_in, threads, |pool| {
         let mut obs = vec![0f32; k * n_in];
@@ -293,8 +294,7 @@ pub fn evaluate_eps<E: Env>(
                 .iter()
                 .flat_map(|&i| obs[i * n_in..(i + 1) * n_in].iter().copied())
                 .collect();
-            let eps = vec![eps_row.clone(); active.len()];
-            let acted = agent.act(&batch_obs, (epsilon > 0.0).then_some(eps.as_slice()));
+            let acted = agent.act(&batch_obs, (epsilon > 0.0).then_some(&eps[..active.len()]));
             let results = pool.step(&active, &acted.actions, &mut next);
             for (&i, res) in active.iter().zip(results) {
                 let out = res?;

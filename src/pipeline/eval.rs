@@ -1,5 +1,5 @@
 //! `curriculum eval`: greedy success rate of a checkpoint on its task.
-use crate::agent::config::{ActionMode, AgentConfig};
+use crate::agent::config::ActionMode;
 use crate::agent::train::LabelStats;
 use crate::checkpoint::Checkpoint;
 use crate::env::{Env, Task};
@@ -62,21 +62,9 @@ pub fn evaluate(
     };
     overrides(&mut task);
     task.validate("task.").map_err(crate::commands::bad_input)?;
-    let mut cfg: AgentConfig = ck
-        .meta
-        .agent
-        .clone()
-        .and_then(|v| serde_json::from_value(v).ok())
-        .unwrap_or_default();
-    cfg.hidden = ck.meta.hidden.clone();
-    if let Some(m) = acting.mode {
-        cfg.mode = m;
-    }
-    // Acting only: a tiny replay memory is enough.
-    cfg.replay.capacity = cfg.batch.max(1);
-    let mode = cfg.mode;
+    let mut agent = super::nets::acting_agent(&ck, acting.mode, seed)?;
+    let mode = agent.config().mode;
     let layout = ck.meta.layout.clone();
-    let mut agent = super::nets::agent_from(&ck, cfg, layout.clone(), seed, false)?;
     let mut envs =
         super::runner::build_envs(&hand, &ck.meta.fingers, &task, n_envs.max(1), seed, 0)?;
     if envs[0].layout() != &layout {

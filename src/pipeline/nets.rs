@@ -1,5 +1,5 @@
 //! Agent <-> checkpoint.
-use crate::agent::config::AgentConfig;
+use crate::agent::config::{ActionMode, AgentConfig};
 use crate::agent::{Agent, Counters};
 use crate::checkpoint::{Checkpoint, Metadata, Tensor};
 use crate::layout::Layout;
@@ -76,6 +76,23 @@ pub fn agent_from(
         }
     }
     Ok(agent)
+}
+
+/// An agent that only acts: the checkpoint's online weights and stored agent config
+/// (its action mode unless `mode` overrides it), with a replay memory of one batch.
+pub fn acting_agent(ck: &Checkpoint, mode: Option<ActionMode>, seed: u64) -> anyhow::Result<Agent> {
+    let mut cfg: AgentConfig = ck
+        .meta
+        .agent
+        .clone()
+        .and_then(|v| serde_json::from_value(v).ok())
+        .unwrap_or_default();
+    cfg.hidden = ck.meta.hidden.clone();
+    if let Some(m) = mode {
+        cfg.mode = m;
+    }
+    cfg.replay.capacity = cfg.batch.max(1);
+    agent_from(ck, cfg, ck.meta.layout.clone(), seed, false)
 }
 
 /// The next episode recorded in a checkpoint (0 when none).

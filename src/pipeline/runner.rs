@@ -160,11 +160,7 @@ pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<
             return Err(crate::commands::bad_input(format!(
                 "{}: no stage `{s}` (stages: {})",
                 cur.path.display(),
-                cur.stages
-                    .iter()
-                    .map(|s| s.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                cur.stage_names()
             )));
         }
     }

@@ -193,6 +193,14 @@ impl Curriculum {
     pub fn stage(&self, name: &str) -> Option<&Stage> {
         self.stages.iter().find(|s| s.name == name)
     }
+    /// The stage names in file order, joined with ", " (for messages).
+    pub fn stage_names(&self) -> String {
+        self.stages
+            .iter()
+            .map(|s| s.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
 }
 
 /// A validation error: where, which stage, which key, what is wrong.

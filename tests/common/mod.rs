@@ -29,6 +29,23 @@ pub fn env(hand: &str, f: &[&str], task: &Task, seed: u64) -> GraspEnv {
 /// Open-loop "close, then lift" controller: `close` outputs in turn for `close_steps`
 /// steps, then the arm's `+` until the episode ends. Returns the last outcome.
 pub fn close_then_lift(env: &mut GraspEnv, close: &[&str], close_steps: usize) -> StepOutcome {
+    close_then_lift_rewarded(env, close, close_steps).0
+}
+
+/// Raw values of the thumb, index and middle fingertip (distal) touch sensors.
+pub fn three_distal(env: &GraspEnv) -> Vec<f64> {
+    ["S_thumb_distal", "S_index_distal", "S_middle_distal"]
+        .iter()
+        .map(|s| env.sensor(s).expect("MPL distal sensor"))
+        .collect()
+}
+
+/// `close_then_lift`, also returning the episode's total reward.
+pub fn close_then_lift_rewarded(
+    env: &mut GraspEnv,
+    close: &[&str],
+    close_steps: usize,
+) -> (StepOutcome, f64) {
     let l = env.layout().clone();
     let close: Vec<usize> = close
         .iter()
@@ -37,7 +54,7 @@ pub fn close_then_lift(env: &mut GraspEnv, close: &[&str], close_steps: usize) -
     let up = l.output_index("A_arm_z:+").expect("arm output");
     let mut obs = vec![0.0; l.n_inputs()];
     env.reset(&mut obs).expect("reset");
-    let mut t = 0;
+    let (mut t, mut total) = (0, 0.0);
     loop {
         let a = if t < close_steps {
             close[t % close.len()]
@@ -45,9 +62,10 @@ pub fn close_then_lift(env: &mut GraspEnv, close: &[&str], close_steps: usize) -
             up
         };
         let o = env.step(&[a], &mut obs).expect("step");
+        total += o.reward as f64;
         t += 1;
         if o.done() {
-            return o;
+            return (o, total);
         }
     }
 }
