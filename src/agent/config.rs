@@ -2,7 +2,7 @@
 //! defaults) so a partial YAML map merges, unknown keys rejected.
 use crate::layout::Layout;
 use crate::nn::{AdamConfig, Loss};
-use crate::replay::ReplayConfig;
+use crate::replay::{ReplayConfig, ReplayKind};
 use serde::{Deserialize, Serialize};
 
 /// A configuration error naming the key path, e.g. `agent.replay.alpha: must be >= 0 (got -1)`.
@@ -201,6 +201,40 @@ impl Default for AgentConfig {
     }
 }
 
+/// The largest hidden layer accepted (a 65536-wide layer is already 16 GiB of weights
+/// against a layer of the same width).
+pub const MAX_HIDDEN: usize = 65_536;
+/// The largest batch accepted.
+pub const MAX_BATCH: usize = 1 << 20;
+
+/// This machine's memory in bytes (`MemTotal` of /proc/meminfo; 16 GiB if unreadable).
+pub fn machine_memory() -> u64 {
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find_map(|l| l.strip_prefix("MemTotal:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+        })
+        .map(|kb| kb * 1024)
+        .unwrap_or(16 << 30)
+}
+
+fn gib(b: f64) -> String {
+    format!("{:.1} GiB", b / (1u64 << 30) as f64)
+}
+
+/// Bytes the network needs: online + target weights, Adam's m and v (4 copies, f32), plus
+/// a batch of activations and gradients per layer.
+pub fn network_bytes(n_in: usize, hidden: &[usize], n_out: usize, batch: usize) -> f64 {
+    let mut widths = vec![n_in as f64];
+    widths.extend(hidden.iter().map(|&h| h as f64));
+    widths.push(n_out as f64);
+    let params: f64 = widths.windows(2).map(|w| w[0] * w[1] + w[1]).sum();
+    let acts: f64 = widths.iter().sum::<f64>() * batch as f64 * 4.0;
+    16.0 * params + 4.0 * acts
+}
+
 fn in_unit(path: &str, x: f64) -> Result<(), ConfigError> {
     if !(0.0..=1.0).contains(&x) {
         return Err(err(path, format!("must be in [0, 1] (got {x})")));
@@ -249,6 +283,64 @@ impl AgentConfig {
     /// Validate against `layout`; errors name the key under `agent.`.
     pub fn validate(&self, layout: &Layout) -> Result<(), ConfigError> {
         self.validate_at("agent", layout)
+    }
+
+    /// Sizes that would exhaust memory are refused before anything is allocated: each
+    /// hidden layer and the batch against a fixed bound, and the replay memory plus the
+    /// network against half of this machine's memory.
+    fn check_memory(&self, p: &str, layout: &Layout) -> Result<(), ConfigError> {
+        for (i, &h) in self.hidden.iter().enumerate() {
+            if h > MAX_HIDDEN {
+                return Err(err(
+                    format!("{p}.hidden[{i}]"),
+                    format!("{h} is too wide (at most {MAX_HIDDEN})"),
+                ));
+            }
+        }
+        if self.batch > MAX_BATCH {
+            return Err(err(
+                format!("{p}.batch"),
+                format!("{} is too large (at most {MAX_BATCH})", self.batch),
+            ));
+        }
+        let limit = machine_memory() as f64 / 2.0;
+        let (n_in, n_out) = (layout.n_inputs(), layout.n_outputs());
+        let slots = match self.mode {
+            ActionMode::Single => 1,
+            ActionMode::Simultaneous => layout.actuators().len().max(1),
+        };
+        let per = crate::replay::Storage::bytes_per_transition(n_in, slots) as f64
+            + if self.replay.kind == ReplayKind::Prioritized {
+                16.0
+            } else {
+                0.0
+            };
+        let replay = self.replay.capacity as f64 * per;
+        if replay > limit {
+            return Err(err(
+                format!("{p}.replay.capacity"),
+                format!(
+                    "{} transitions need {} of memory, more than half of this machine's {}",
+                    self.replay.capacity,
+                    gib(replay),
+                    gib(2.0 * limit)
+                ),
+            ));
+        }
+        let net = network_bytes(n_in, &self.hidden, n_out, self.batch);
+        if net + replay > limit {
+            return Err(err(
+                format!("{p}.hidden"),
+                format!(
+                    "the network {:?} needs {} of memory (with the replay memory {}), more than half of this machine's {}",
+                    self.hidden,
+                    gib(net),
+                    gib(net + replay),
+                    gib(2.0 * limit)
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// Same as [`validate`](Self::validate) with a custom key prefix (e.g.
@@ -305,6 +397,7 @@ impl AgentConfig {
         if self.batch == 0 {
             return Err(err(format!("{p}.batch"), "must be > 0 (got 0)"));
         }
+        self.check_memory(p, layout)?;
         if self.batch > r.capacity {
             return Err(err(
                 format!("{p}.batch"),

@@ -176,6 +176,13 @@ impl GraspEnv {
             *target = v.clamp(r[0], r[1]);
         }
         let arm_z_joint = m.id(ObjKind::Joint, &spec.arm.z.joint)?;
+        let [zlo, zhi] = m.jnt_range(arm_z_joint);
+        if task.start_height.lo() < zlo || task.start_height.hi() > zhi {
+            return Err(BuildError::Task(format!(
+                "task.start_height: {} is outside the arm's height range [{zlo}, {zhi}] m of hand `{}`",
+                task.start_height, spec.name
+            )));
+        }
         let object_body = m.id(ObjKind::Body, &spec.object.body)?;
         let home = m.body_pos(object_body);
         let mut objects = Vec::new();

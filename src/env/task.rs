@@ -12,6 +12,15 @@ pub enum ValueOrRange {
     Range([f64; 2]),
 }
 
+impl std::fmt::Display for ValueOrRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ValueOrRange::Value(v) => write!(f, "{v}"),
+            ValueOrRange::Range([lo, hi]) => write!(f, "[{lo}, {hi}]"),
+        }
+    }
+}
+
 impl ValueOrRange {
     pub fn sample(&self, rng: &mut impl rand::Rng) -> f64 {
         match *self {
@@ -253,13 +262,28 @@ impl Default for Task {
     }
 }
 
+/// The largest object dimension (half-size or radius) accepted, in metres.
+pub const MAX_OBJECT_SIZE: f64 = 0.2;
+
 impl Task {
     /// Check values that serde cannot; errors name the key (prefixed with `prefix`).
     pub fn validate(&self, prefix: &str) -> Result<(), String> {
         let k = |s: &str| format!("{prefix}{s}");
         self.start_height.check(&k("start_height"))?;
-        if !(self.goal_height.is_finite()) {
-            return Err(format!("{}: not a finite number", k("goal_height")));
+        // Generic bounds here; GraspEnv::new also checks against the hand's arm range.
+        if !(self.start_height.lo() >= 0.0 && self.start_height.hi() <= 2.0) {
+            return Err(format!(
+                "{}: must lie in [0, 2] m (got {})",
+                k("start_height"),
+                self.start_height
+            ));
+        }
+        if !(self.goal_height > 0.0 && self.goal_height <= 2.0) {
+            return Err(format!(
+                "{}: must be in (0, 2] m (got {})",
+                k("goal_height"),
+                self.goal_height
+            ));
         }
         if self.steps == 0 {
             return Err(format!("{}: must be at least 1", k("steps")));
@@ -267,9 +291,11 @@ impl Task {
         if self.substeps == 0 {
             return Err(format!("{}: must be at least 1", k("substeps")));
         }
-        if !(self.touch_shaping.is_finite() && self.touch_shaping >= 0.0) {
+        // Rewards are f32: a bonus that overflows f32 (1e39 is finite as f64) would put an
+        // infinite priority into the replay memory.
+        if !(self.touch_shaping >= 0.0 && self.touch_shaping <= 1000.0) {
             return Err(format!(
-                "{}: must be a number >= 0 (got {})",
+                "{}: must be a number in [0, 1000] (got {})",
                 k("touch_shaping"),
                 self.touch_shaping
             ));
@@ -277,15 +303,19 @@ impl Task {
         if self.ops != 2 && self.ops != 3 {
             return Err(format!("{}: must be 2 or 3 (got {})", k("ops"), self.ops));
         }
-        if self.touch.clip.is_nan() || self.touch.clip <= 0.0 {
+        if !(self.touch.clip > 0.0 && self.touch.clip <= 1e6) {
             return Err(format!(
-                "{}: must be > 0 (got {})",
+                "{}: must be in (0, 1e6] (got {})",
                 k("touch.clip"),
                 self.touch.clip
             ));
         }
-        if self.placement_radius < 0.0 || !self.placement_radius.is_finite() {
-            return Err(format!("{}: must be >= 0", k("placement_radius")));
+        if !(self.placement_radius >= 0.0 && self.placement_radius <= 0.5) {
+            return Err(format!(
+                "{}: must be in [0, 0.5] m (got {})",
+                k("placement_radius"),
+                self.placement_radius
+            ));
         }
         let opts = self.object.options();
         if opts.is_empty() {
@@ -311,29 +341,43 @@ impl Task {
                         sz.len()
                     ));
                 }
-                if sz.iter().any(|v| !(*v > 0.0 && v.is_finite())) {
-                    return Err(format!("{}: sizes must be positive", k("object.size")));
+                if sz.iter().any(|v| !(*v >= 0.001 && *v <= MAX_OBJECT_SIZE)) {
+                    return Err(format!(
+                        "{}: each size must be in [0.001, {MAX_OBJECT_SIZE}] m (got {sz:?})",
+                        k("object.size")
+                    ));
                 }
                 if let Some(d) = density {
-                    if d.is_nan() || *d <= 0.0 {
-                        return Err(format!("{}: must be positive", k("object.density")));
+                    if !(*d >= 1.0 && *d <= 100_000.0) {
+                        return Err(format!(
+                            "{}: must be in [1, 100000] kg/m^3 (got {d})",
+                            k("object.density")
+                        ));
                     }
                 }
             }
         }
         for (name, step) in [("joint_step", self.joint_step), ("arm_step", self.arm_step)] {
             if let Some(s) = step {
-                if !(s > 0.0 && s.is_finite()) {
-                    return Err(format!("{}: must be > 0", k(name)));
+                if !(s > 0.0 && s <= 1.0) {
+                    return Err(format!("{}: must be in (0, 1] (got {s})", k(name)));
                 }
             }
         }
         if let Some(s) = &self.shaking {
-            if s.amplitude < 0.0 || s.hold_steps == 0 || s.period == 0 {
+            // Written so that NaN fails too.
+            if !(s.amplitude >= 0.0 && s.amplitude <= 1.0) {
                 return Err(format!(
-                    "{}: amplitude >= 0, period >= 1 and hold_steps >= 1",
-                    k("shaking")
+                    "{}: must be in [0, 1] m (got {})",
+                    k("shaking.amplitude"),
+                    s.amplitude
                 ));
+            }
+            if s.hold_steps == 0 || s.period == 0 {
+                return Err(format!("{}: period >= 1 and hold_steps >= 1", k("shaking")));
+            }
+            if !s.above.is_finite() {
+                return Err(format!("{}: not a finite number", k("shaking.above")));
             }
         }
         Ok(())

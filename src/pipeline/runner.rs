@@ -19,8 +19,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-/// Set by Ctrl-C / SIGTERM; training loops stop at the next step and write `latest`.
+/// Set by Ctrl-C / SIGTERM, or by a failing stage; training loops stop at the next step
+/// and write `latest`.
 pub static STOP: AtomicBool = AtomicBool::new(false);
+
+/// The message of a panic payload (`&str` or `String`), for the error that replaces it.
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "(no message)".into())
+}
 
 /// Install the Ctrl-C / SIGTERM handler once.
 pub fn install_interrupt_handler() {
@@ -411,7 +421,14 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
                         let tx = tx.clone();
                         let sh = &shared;
                         scope.spawn(move || {
-                            let r = run_stage(sh, s, p);
+                            // A panic inside a stage must end the run with an error, never
+                            // leave the loop below waiting for a report that cannot come.
+                            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                                run_stage(sh, s, p)
+                            }))
+                            .unwrap_or_else(|payload| {
+                                Err(anyhow::anyhow!("panicked: {}", panic_message(&*payload)))
+                            });
                             let _ = tx.send((p.name.clone(), r));
                         });
                     } else {
@@ -422,7 +439,13 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
             if running == 0 {
                 break;
             }
-            let (name, r) = rx.recv().expect("a running stage reports");
+            // Every spawned stage sends exactly once (panics included, see above).
+            let Ok((name, r)) = rx.recv() else {
+                error.get_or_insert_with(|| {
+                    anyhow::anyhow!("a stage thread ended without a report")
+                });
+                break;
+            };
             running -= 1;
             running_names.lock().expect("m").remove(&name);
             overall.inc(1);
@@ -437,7 +460,11 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
                 Ok(StageResult::Interrupted) => report.interrupted = Some(name),
                 Err(e) => {
                     if error.is_none() {
-                        error = Some(e.context(format!("stage `{name}`")));
+                        shared.log(&format!("{name}: failed: {e:#}"));
+                        error = Some(e.context(format!("stage `{name}` failed")));
+                        // Stop the stages still running: each writes latest.safetensors and
+                        // stays resumable, as after Ctrl-C (the process ends after `run`).
+                        STOP.store(true, Ordering::SeqCst);
                     }
                 }
             }
@@ -797,6 +824,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             threads: train.threads,
         };
         let mut write_err: Option<std::io::Error> = None;
+        let fault = fault_episode(&s.name);
         let summary = crate::agent::train::train_with_stop(
             &mut agent,
             &mut envs,
@@ -804,6 +832,9 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             train.episodes,
             Some(&STOP),
             |m| {
+                if fault == Some(m.episode) {
+                    panic!("injected fault (CURRICULUM_FAULT) at episode {}", m.episode);
+                }
                 rate.push(m.success);
                 let row = Row {
                     metrics: m.clone(),
@@ -924,6 +955,18 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         (agent.counters().steps - steps_at_start) as f64 / secs.max(1e-9)
     ));
     Ok(StageResult::Finished(outcome))
+}
+
+/// Fault injection for the reliability tests: `CURRICULUM_FAULT=panic:STAGE:EPISODE`
+/// makes stage STAGE panic when episode EPISODE finishes (a stand-in for a bug deep in a
+/// stage, to prove that a panicking stage ends the run instead of hanging it).
+fn fault_episode(stage: &str) -> Option<u64> {
+    let v = std::env::var("CURRICULUM_FAULT").ok()?;
+    let mut it = v.splitn(3, ':');
+    match (it.next(), it.next(), it.next()) {
+        (Some("panic"), Some(s), Some(e)) if s == stage => e.parse().ok(),
+        _ => None,
+    }
 }
 
 fn entry_seconds(sh: &Shared, name: &str, resume: bool) -> f64 {
