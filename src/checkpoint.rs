@@ -80,6 +80,9 @@ pub struct Metadata {
     pub updates: u64,
     #[serde(default)]
     pub success_rate: Option<f64>,
+    /// Greedy success rate of this network in the stage's periodic evaluation (best).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub greedy_success: Option<f64>,
     /// Agent RNG and counters for exact resume (opaque JSON owned by the agent).
     #[serde(default)]
     pub resume: Option<serde_json::Value>,
@@ -108,6 +111,7 @@ impl Metadata {
             steps: 0,
             updates: 0,
             success_rate: None,
+            greedy_success: None,
             resume: None,
             adam_step: None,
             created_at: now_rfc3339(),

@@ -4,7 +4,7 @@ use std::collections::VecDeque;
 use std::io::Write;
 use std::path::Path;
 
-pub const CSV_HEADER: &str = "episode,env,total_reward,success,length,mean_max_q,epsilon,mean_loss,steps,updates,unstable,success_rate";
+pub const CSV_HEADER: &str = "episode,env,total_reward,success,length,mean_max_q,epsilon,mean_loss,steps,updates,unstable,success_rate,greedy_success";
 
 /// Success rate over the last `window` episodes.
 #[derive(Debug, Clone)]
@@ -42,18 +42,20 @@ impl MovingRate {
     }
 }
 
-/// One CSV row: an episode's metrics and the moving success rate after it.
+/// One CSV row: an episode's metrics and the moving success rate after it; on the last
+/// episode before a periodic greedy evaluation, that evaluation's success rate.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Row {
     pub metrics: EpisodeMetrics,
     pub success_rate: f64,
+    pub greedy_success: Option<f64>,
 }
 
 impl Row {
     pub fn to_csv(&self) -> String {
         let m = &self.metrics;
         format!(
-            "{},{},{:.4},{},{},{:.5},{:.5},{:.6},{},{},{},{:.4}",
+            "{},{},{:.4},{},{},{:.5},{:.5},{:.6},{},{},{},{:.4},{}",
             m.episode,
             m.env,
             m.total_reward,
@@ -65,13 +67,17 @@ impl Row {
             m.steps,
             m.updates,
             m.unstable as u8,
-            self.success_rate
+            self.success_rate,
+            self.greedy_success
+                .map(|g| format!("{g:.4}"))
+                .unwrap_or_default()
         )
     }
 
     pub fn parse(line: &str) -> Option<Row> {
         let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 12 {
+        // 12 fields: files written before greedy evaluations were recorded.
+        if f.len() != 12 && f.len() != 13 {
             return None;
         }
         Some(Row {
@@ -89,6 +95,7 @@ impl Row {
                 unstable: f[10] == "1",
             },
             success_rate: f[11].parse().ok()?,
+            greedy_success: f.get(12).and_then(|g| g.parse().ok()),
         })
     }
 }
@@ -171,7 +178,7 @@ pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> 
     type Series<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
     let series: [Series; 3] = [
         (
-            "success rate (moving average)",
+            "success rate (moving average; orange: greedy evaluation)",
             rows.iter().map(|r| (x(r), r.success_rate)).collect(),
             RGBColor(31, 119, 180),
         ),
@@ -229,6 +236,28 @@ pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> 
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
         chart.draw_series(LineSeries::new(pts, &color))?;
+        if label.starts_with("success") {
+            let greedy: Vec<(f64, f64)> = rows
+                .iter()
+                .filter_map(|r| r.greedy_success.map(|g| (x(r), g)))
+                .collect();
+            if !greedy.is_empty() {
+                let orange = RGBColor(255, 127, 14);
+                chart
+                    .draw_series(LineSeries::new(greedy.clone(), orange.stroke_width(2)))?
+                    .label("greedy evaluation")
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 16, y)], orange.stroke_width(2))
+                    });
+                chart.draw_series(greedy.iter().map(|&p| Circle::new(p, 3, orange.filled())))?;
+                chart
+                    .configure_series_labels()
+                    .position(SeriesLabelPosition::LowerRight)
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK.mix(0.3))
+                    .draw()?;
+            }
+        }
     }
     root.present()?;
     Ok(())

@@ -22,7 +22,8 @@ impl Graph {
             let deps = s
                 .from
                 .iter()
-                .chain(s.graft.as_ref().map(|x| &x.from))
+                .map(super::spec::FromRef::stage)
+                .chain(s.graft.as_ref().map(|x| x.from.stage()))
                 .chain(&s.after);
             for d in deps {
                 if let (Some(&a), Some(&b)) = (idx.get(d), idx.get(n)) {

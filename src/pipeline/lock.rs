@@ -33,12 +33,23 @@ pub struct Entry {
     pub outcome: Outcome,
     /// SHA-256 of final.safetensors (None while incomplete).
     pub checkpoint_hash: Option<String>,
-    /// SHA-256 of the parent's final.safetensors this stage started from.
+    /// SHA-256 of the parent's checkpoint this stage started from.
     pub parent_checkpoint_hash: Option<String>,
+    /// Which of the parent's checkpoints that was (`best` or `final`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub parent_checkpoint: Option<String>,
+    /// The best greedy evaluation (`train.eval`): its success rate, the episodes trained
+    /// when it was taken, and the SHA-256 of best.safetensors.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub greedy_success: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub best_episode: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub best_checkpoint_hash: Option<String>,
     pub episodes: u64,
     pub steps: u64,
     pub success_rate: Option<f64>,
-    /// Episodes until the moving success rate first reached the `until` level.
+    /// Episodes until `until` first held (the training rate, or a greedy evaluation).
     pub reached_at: Option<u64>,
     pub seconds: f64,
     pub updated_at: String,

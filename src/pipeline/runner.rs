@@ -233,10 +233,9 @@ pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<
                         Some(Reason::CheckpointMissing)
                     } else if file_hash(&fin).ok() != e.checkpoint_hash {
                         Some(Reason::CheckpointModified)
-                    } else if s.parent.as_ref().is_some_and(|p| {
-                        file_hash(&stage_dir(cur, &opts.root, p).join("final.safetensors")).ok()
-                            != e.parent_checkpoint_hash
-                    }) {
+                    } else if parent_checkpoint_path(cur, &opts.root, s)
+                        .is_some_and(|pf| file_hash(&pf).ok() != e.parent_checkpoint_hash)
+                    {
                         Some(Reason::ParentCheckpointChanged)
                     } else {
                         None
@@ -548,10 +547,16 @@ fn run_stage(sh: &Shared, s: &Stage, p: &Planned) -> anyhow::Result<StageResult>
     }
 }
 
-fn parent_final(sh: &Shared, s: &Stage) -> Option<PathBuf> {
+/// The parent checkpoint a stage starts from: the parent's `best.safetensors` or
+/// `final.safetensors`, as the stage's `parent_checkpoint` says.
+pub fn parent_checkpoint_path(cur: &Curriculum, root: &Path, s: &Stage) -> Option<PathBuf> {
     s.parent
         .as_ref()
-        .map(|p| stage_dir(sh.cur, &sh.opts.root, p).join("final.safetensors"))
+        .map(|p| stage_dir(cur, root, p).join(s.parent_checkpoint.file()))
+}
+
+fn parent_file(sh: &Shared, s: &Stage) -> Option<PathBuf> {
+    parent_checkpoint_path(sh.cur, &sh.opts.root, s)
 }
 
 fn run_graft(
@@ -562,7 +567,7 @@ fn run_graft(
     dir: &Path,
 ) -> anyhow::Result<StageResult> {
     let t0 = Instant::now();
-    let src = parent_final(sh, s).expect("graft has a parent");
+    let src = parent_file(sh, s).expect("graft has a parent");
     let parent = Checkpoint::load_expect(
         &src,
         &Expect {
@@ -616,6 +621,10 @@ fn run_graft(
             outcome: Outcome::Done,
             checkpoint_hash: Some(file_hash(&fin)?),
             parent_checkpoint_hash: Some(parent_hash),
+            parent_checkpoint: Some(s.parent_checkpoint.name().to_string()),
+            greedy_success: None,
+            best_episode: None,
+            best_checkpoint_hash: None,
             episodes: ck.meta.episodes,
             steps: ck.meta.steps,
             success_rate: ck.meta.success_rate,
@@ -694,7 +703,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         ));
         let ph = entry.and_then(|e| e.parent_checkpoint_hash);
         (agent, ck.meta, first, ph)
-    } else if let Some(src) = parent_final(sh, s) {
+    } else if let Some(src) = parent_file(sh, s) {
         let parent = Checkpoint::load_expect(
             &src,
             &Expect {
@@ -753,28 +762,62 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
     meta.layout = layout.clone();
     // Metrics continue from the resume point (rows after it were never checkpointed).
     let rows = crate::metrics::truncate_csv(&metrics_path, first_episode)?;
-    let window = train.until.as_ref().map(|u| u.window).unwrap_or(100);
+    let best_path = dir.join("best.safetensors");
+    if !resume && best_path.exists() {
+        // A best checkpoint of an earlier (different) run of this stage is not ours.
+        std::fs::remove_file(&best_path)?;
+    }
+    let until = train.until.clone();
+    let window = until.as_ref().map(|u| u.window).unwrap_or(100);
     let mut rate = MovingRate::new(window);
-    // `until` holds: a full window at or above the target rate.
-    let met = |rate: &MovingRate| {
-        train
-            .until
+    // The training-rate half of `until`: a full window at or above the target rate.
+    let rate_met = |rate: &MovingRate| {
+        until
             .as_ref()
-            .is_some_and(|u| rate.full() && rate.rate() >= u.success_rate)
+            .and_then(|u| u.success_rate)
+            .is_some_and(|t| rate.full() && rate.rate() >= t)
+    };
+    // The greedy half: the latest periodic evaluation at or above the target.
+    let greedy_met = |g: Option<f64>| {
+        until
+            .as_ref()
+            .and_then(|u| u.greedy_success)
+            .is_some_and(|t| g.is_some_and(|g| g >= t))
     };
     // `reached_at` counts finished episodes (in the order they finished) until `until`
     // first held, the same count `metrics.csv`'s rows give.
     let mut reached_at = None;
     let mut finished_count = 0u64;
+    let mut last_greedy: Option<f64> = None;
     for r in &rows {
         rate.push(r.metrics.success);
         finished_count += 1;
-        if reached_at.is_none() && met(&rate) {
+        if r.greedy_success.is_some() {
+            last_greedy = r.greedy_success;
+        }
+        if reached_at.is_none() && (rate_met(&rate) || greedy_met(r.greedy_success)) {
             reached_at = Some(finished_count);
         }
     }
+    // The best greedy evaluation so far: (success rate, episodes trained), from the best
+    // checkpoint a resumed run left.
+    let mut best: Option<(f64, u64)> = if resume && best_path.exists() {
+        Checkpoint::load(&best_path)
+            .ok()
+            .filter(|b| b.meta.stage_fingerprint.as_ref() == Some(&p.fingerprint))
+            .and_then(|b| b.meta.greedy_success.map(|g| (g, b.meta.episodes)))
+    } else {
+        None
+    };
     let mut csv = CsvWriter::append(&metrics_path)?;
     let mut envs = build_envs(hand, &s.fingers, task, train.envs, s.seed, first_episode)?;
+    // Evaluation envs: their own seeds, reset to the same seeds before every evaluation,
+    // so every evaluation of the stage plays the same episodes (a fair comparison).
+    let eval_seed = s.seed ^ 0x5eed_e7a1_0000_0001;
+    let mut eval_envs = match &train.eval {
+        Some(_) => build_envs(hand, &s.fingers, task, train.envs, eval_seed, 0)?,
+        None => Vec::new(),
+    };
     let pb = bar(sh, &s.name, train.episodes);
     pb.set_position(first_episode);
     let record = |outcome: Outcome,
@@ -782,7 +825,9 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
                   steps: u64,
                   success: Option<f64>,
                   ck_hash: Option<String>,
-                  reached: Option<u64>| {
+                  reached: Option<u64>,
+                  best: Option<(f64, u64)>,
+                  best_hash: Option<String>| {
         sh.record(
             &s.name,
             Entry {
@@ -791,6 +836,13 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
                 outcome,
                 checkpoint_hash: ck_hash,
                 parent_checkpoint_hash: parent_hash.clone(),
+                parent_checkpoint: s
+                    .parent
+                    .as_ref()
+                    .map(|_| s.parent_checkpoint.name().to_string()),
+                greedy_success: best.map(|b| b.0),
+                best_episode: best.map(|b| b.1),
+                best_checkpoint_hash: best_hash,
                 episodes,
                 steps,
                 success_rate: success,
@@ -808,23 +860,55 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         None,
         None,
         reached_at,
+        best,
+        None,
     )?;
     let mut next = first_episode;
-    let mut until_met = met(&rate);
+    let mut until_met = rate_met(&rate) || greedy_met(last_greedy);
     let mut interrupted = false;
     let steps_at_start = agent.counters().steps;
     let mut last_log = Instant::now();
     let log_every = (train.episodes / 20).max(1);
+    let mut last_eval_at: Option<u64> = None;
+    // Greedy evaluation of the current network; a new best is written atomically.
+    let mut evaluate = |agent: &mut crate::agent::Agent,
+                        meta: &Metadata,
+                        at: u64,
+                        best: &mut Option<(f64, u64)>|
+     -> anyhow::Result<Option<f64>> {
+        let Some(ev) = &train.eval else {
+            return Ok(None);
+        };
+        for (i, e) in eval_envs.iter_mut().enumerate() {
+            crate::env::Env::seed(e, eval_seed.wrapping_add(i as u64));
+        }
+        let sum = crate::agent::train::evaluate(agent, &mut eval_envs, ev.episodes, train.threads)?;
+        let g = sum.success_rate;
+        if best.is_none_or(|(b, _)| g >= b) {
+            *best = Some((g, at));
+            let mut m = meta.clone();
+            m.episodes = at;
+            m.greedy_success = Some(g);
+            nets::to_checkpoint(agent, m, at).save(&best_path, true)?;
+        }
+        Ok(Some(g))
+    };
     while next < train.episodes && !until_met && !interrupted {
-        let chunk_end =
+        // Chunks end where a checkpoint or an evaluation is due.
+        let mut chunk_end =
             (next + train.checkpoint_every - next % train.checkpoint_every).min(train.episodes);
+        if let Some(ev) = &train.eval {
+            chunk_end = chunk_end.min(next + ev.every - next % ev.every);
+        }
         let opts = crate::agent::train::TrainOptions {
             first_episode: next,
             end_episode: chunk_end,
             threads: train.threads,
         };
-        let mut write_err: Option<std::io::Error> = None;
         let fault = fault_episode(&s.name);
+        // The chunk's rows are written when it ends, so that the last one can carry the
+        // greedy evaluation taken after it.
+        let mut chunk_rows: Vec<Row> = Vec::new();
         let summary = crate::agent::train::train_with_stop(
             &mut agent,
             &mut envs,
@@ -836,25 +920,24 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
                     panic!("injected fault (CURRICULUM_FAULT) at episode {}", m.episode);
                 }
                 rate.push(m.success);
-                let row = Row {
+                chunk_rows.push(Row {
                     metrics: m.clone(),
                     success_rate: rate.rate(),
-                };
-                if let Err(e) = csv.write(&row) {
-                    write_err = Some(e);
-                    return crate::agent::train::Control::Stop;
-                }
+                    greedy_success: None,
+                });
                 finished_count += 1;
-                if reached_at.is_none() && met(&rate) {
+                if reached_at.is_none() && rate_met(&rate) {
                     reached_at = Some(finished_count);
                 }
                 pb.inc(1);
                 let sps = (m.steps - steps_at_start) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
                 pb.set_message(format!(
-                    "success {:>5.1}%  eps {:.3}  {:.0} steps/s",
+                    "success {:>5.1}%  eps {:.3}  {:.0} steps/s{}",
                     100.0 * rate.rate(),
                     m.epsilon,
-                    sps
+                    sps,
+                    best.map(|b| format!("  best greedy {:.0}%", 100.0 * b.0))
+                        .unwrap_or_default()
                 ));
                 if !sh.tty && (m.episode % log_every == 0 || last_log.elapsed().as_secs() >= 30) {
                     last_log = Instant::now();
@@ -869,19 +952,55 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
                     );
                 }
                 let budget_spent = train.steps.is_some_and(|b| m.steps >= b);
-                if met(&rate) || budget_spent {
+                if rate_met(&rate) || budget_spent {
                     crate::agent::train::Control::Stop
                 } else {
                     crate::agent::train::Control::Continue
                 }
             },
         )?;
-        if let Some(e) = write_err {
-            return Err(anyhow::anyhow!("{}: {e}", metrics_path.display()));
-        }
         interrupted = STOP.load(Ordering::SeqCst);
-        until_met = met(&rate);
         let budget_spent = train.steps.is_some_and(|b| summary.steps >= b);
+        // A full chunk that ends on an evaluation point: evaluate, and attach the result
+        // to the chunk's last row.
+        // The stage's last chunk (budget spent, or `until` held mid-chunk) is evaluated too:
+        // the policy the stage ends with is a candidate for the best.
+        let ends = summary.stopped || budget_spent || chunk_end == train.episodes;
+        let eval_due = !interrupted
+            && train
+                .eval
+                .as_ref()
+                .is_some_and(|ev| ends || chunk_end % ev.every == 0);
+        if eval_due {
+            let at = if summary.stopped {
+                finished_count
+            } else {
+                chunk_end
+            };
+            let g = evaluate(&mut agent, &meta, at, &mut best)?;
+            last_eval_at = Some(at);
+            last_greedy = g;
+            if let Some(last) = chunk_rows.iter_mut().max_by_key(|r| r.metrics.episode) {
+                last.greedy_success = g;
+            }
+            if reached_at.is_none() && greedy_met(g) {
+                reached_at = Some(finished_count);
+            }
+            if let Some(g) = g {
+                sh.log(&format!(
+                    "{}: greedy evaluation after {at} episodes: {:.1}% (best {:.1}% at {})",
+                    s.name,
+                    100.0 * g,
+                    100.0 * best.map(|b| b.0).unwrap_or(0.0),
+                    best.map(|b| b.1).unwrap_or(0)
+                ));
+            }
+        }
+        for r in &chunk_rows {
+            csv.write(r)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", metrics_path.display()))?;
+        }
+        until_met = rate_met(&rate) || greedy_met(last_greedy);
         // A chunk that ran out finished every episode below chunk_end. An interrupt drops
         // the episodes still running: resume from the first one without a metrics row
         // (several envs finish out of order) and forget the rows after it, which the
@@ -907,11 +1026,32 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         }
     }
     pb.finish_and_clear();
+    if !interrupted && train.eval.is_some() && last_eval_at != Some(next) {
+        // The policy the stage ends with is a candidate for the best too.
+        let g = evaluate(&mut agent, &meta, next, &mut best)?;
+        last_greedy = g;
+        if reached_at.is_none() && greedy_met(g) {
+            reached_at = Some(finished_count);
+        }
+        until_met = rate_met(&rate) || greedy_met(last_greedy);
+        if let Some(g) = g {
+            sh.log(&format!(
+                "{}: greedy evaluation at the end ({next} episodes): {:.1}%",
+                s.name,
+                100.0 * g
+            ));
+        }
+    }
     let rows = crate::metrics::read_csv(&metrics_path)?;
     let title = format!("{} / {}  ({} episodes)", sh.cur.name, s.name, rows.len());
     if let Err(e) = crate::metrics::plot_curve(&rows, &title, &dir.join("curve.svg")) {
         sh.log(&format!("{}: could not draw curve.svg: {e}", s.name));
     }
+    let best_hash = if best_path.exists() && best.is_some() {
+        Some(file_hash(&best_path)?)
+    } else {
+        None
+    };
     if interrupted {
         record(
             Outcome::Incomplete,
@@ -920,6 +1060,8 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             Some(rate.rate()),
             None,
             reached_at,
+            best,
+            best_hash,
         )?;
         sh.log(&format!("{}: interrupted at episode {next}; latest.safetensors is saved. Run the same command again to resume.", s.name));
         return Ok(StageResult::Interrupted);
@@ -931,6 +1073,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
     };
     meta.episodes = next;
     meta.success_rate = Some(rate.rate());
+    meta.greedy_success = last_greedy;
     nets::to_checkpoint(&agent, meta, next).save(&fin, true)?;
     record(
         outcome,
@@ -939,10 +1082,12 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         Some(rate.rate()),
         Some(file_hash(&fin)?),
         reached_at,
+        best,
+        best_hash,
     )?;
     let secs = t0.elapsed().as_secs_f64();
     sh.log(&format!(
-        "{}: {} after {next} episodes, success rate {:.1}% over the last {}{}, {:.0} s, {:.0} steps/s",
+        "{}: {} after {next} episodes, success rate {:.1}% over the last {}{}{}, {:.0} s, {:.0} steps/s",
         s.name,
         match outcome {
             Outcome::Done => "done",
@@ -951,6 +1096,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         100.0 * rate.rate(),
         window,
         reached_at.map(|e| format!(", first reached the target at episode {e}")).unwrap_or_default(),
+        best.map(|b| format!(", best greedy {:.1}% after {} episodes (best.safetensors)", 100.0 * b.0, b.1)).unwrap_or_default(),
         secs,
         (agent.counters().steps - steps_at_start) as f64 / secs.max(1e-9)
     ));

@@ -25,7 +25,15 @@ fn kind(s: &super::spec::Stage) -> String {
         StageKind::Train { train, .. } => {
             let mut k = format!("train {} ep", train.episodes);
             if let Some(u) = &train.until {
-                let _ = write!(k, " until {:.0}%/{}", 100.0 * u.success_rate, u.window);
+                if let Some(r) = u.success_rate {
+                    let _ = write!(k, " until {:.0}%/{}", 100.0 * r, u.window);
+                }
+                if let Some(g) = u.greedy_success {
+                    let _ = write!(k, " until greedy {:.0}%", 100.0 * g);
+                }
+            }
+            if let Some(ev) = &train.eval {
+                let _ = write!(k, "; eval {}/{} ep", ev.episodes, ev.every);
             }
             if let Some(n) = loader_graft_note(s) {
                 let _ = write!(k, "; {n}");
@@ -52,9 +60,13 @@ pub fn tree(cur: &Curriculum, planned: &[Planned]) -> String {
         } else {
             format!(" (after {})", st.after.join(", "))
         };
+        let from = match &st.parent {
+            Some(p) => format!(" (from {p}/{})", st.parent_checkpoint.name()),
+            None => String::new(),
+        };
         let _ = writeln!(
             s,
-            "{}{}{name}  [{}] [{}]  {status}{after}",
+            "{}{}{name}  [{}] [{}]  {status}{from}{after}",
             "  ".repeat(depth),
             if depth > 0 { "└─ " } else { "" },
             st.fingers.join(", "),
@@ -97,7 +109,12 @@ pub fn dot(cur: &Curriculum, planned: &[Planned]) -> String {
     }
     for st in &cur.stages {
         if let Some(p) = &st.parent {
-            let _ = writeln!(s, "  \"{p}\" -> \"{}\";", st.name);
+            let _ = writeln!(
+                s,
+                "  \"{p}\" -> \"{}\" [label=\"{}\"];",
+                st.name,
+                st.parent_checkpoint.name()
+            );
         }
         for a in &st.after {
             let _ = writeln!(s, "  \"{a}\" -> \"{}\" [style=dashed];", st.name);

@@ -16,17 +16,94 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// `until`: stop once the success rate over the last `window` episodes reaches this.
+/// `until`: stop once the success rate over the last `window` training episodes reaches
+/// `success_rate`, or once a periodic greedy evaluation (`train.eval`) reaches
+/// `greedy_success`; with both, either one stops the stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Until {
-    pub success_rate: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub success_rate: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub greedy_success: Option<f64>,
     #[serde(default = "default_window")]
     pub window: usize,
 }
 
 fn default_window() -> usize {
     100
+}
+
+/// `eval`: every `every` training episodes, run `episodes` greedy episodes (no learning,
+/// the same episodes each time) and keep the best policy so far as `best.safetensors`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalSpec {
+    pub every: u64,
+    #[serde(default = "default_eval_episodes")]
+    pub episodes: u64,
+}
+
+fn default_eval_episodes() -> u64 {
+    20
+}
+
+/// Which of a parent stage's checkpoints a child starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CheckpointChoice {
+    /// `best.safetensors` (the best greedy evaluation) where the parent evaluates;
+    /// `final.safetensors` otherwise.
+    #[default]
+    Best,
+    Final,
+}
+
+impl CheckpointChoice {
+    pub fn file(&self) -> &'static str {
+        match self {
+            CheckpointChoice::Best => "best.safetensors",
+            CheckpointChoice::Final => "final.safetensors",
+        }
+    }
+    pub fn name(&self) -> &'static str {
+        match self {
+            CheckpointChoice::Best => "best",
+            CheckpointChoice::Final => "final",
+        }
+    }
+}
+
+/// `from: STAGE` or `from: {stage: STAGE, checkpoint: best | final}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum FromRef {
+    Stage(String),
+    Ref(FromMap),
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FromMap {
+    pub stage: String,
+    #[serde(default)]
+    pub checkpoint: Option<CheckpointChoice>,
+}
+
+impl FromRef {
+    pub fn stage(&self) -> &String {
+        match self {
+            FromRef::Stage(s) => s,
+            FromRef::Ref(m) => &m.stage,
+        }
+    }
+    /// The checkpoint asked for, if the file names one.
+    pub fn checkpoint(&self) -> Option<CheckpointChoice> {
+        match self {
+            FromRef::Stage(_) => None,
+            FromRef::Ref(m) => m.checkpoint,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -48,6 +125,9 @@ pub struct Train {
     /// Threads stepping the envs.
     #[serde(default = "default_threads")]
     pub threads: usize,
+    /// Periodic greedy evaluation and the best checkpoint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eval: Option<EvalSpec>,
 }
 
 fn default_checkpoint_every() -> u64 {
@@ -66,7 +146,7 @@ pub type Widen = BTreeMap<usize, usize>;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GraftSpec {
-    pub from: String,
+    pub from: FromRef,
     #[serde(default)]
     pub add: Vec<String>,
     #[serde(default)]
@@ -83,7 +163,7 @@ pub struct GraftSpec {
 #[serde(deny_unknown_fields)]
 pub struct StageSpec {
     #[serde(default)]
-    pub from: Option<String>,
+    pub from: Option<FromRef>,
     #[serde(default)]
     pub after: Vec<String>,
     #[serde(default)]
@@ -143,8 +223,10 @@ struct RawSections {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Stage {
     pub name: String,
-    /// Weights come from this stage's final checkpoint.
+    /// Weights come from this stage's checkpoint `parent_checkpoint`.
     pub parent: Option<String>,
+    /// Which of the parent's checkpoints (resolved: `best` only where the parent keeps one).
+    pub parent_checkpoint: CheckpointChoice,
     /// Ordering-only dependencies.
     pub after: Vec<String>,
     /// Fingers the stage's network ends with.
@@ -403,11 +485,12 @@ fn parse_with_seed(
         for dep in s
             .from
             .iter()
+            .map(FromRef::stage)
             .chain(&s.after)
-            .chain(s.graft.as_ref().map(|g| &g.from))
+            .chain(s.graft.as_ref().map(|g| g.from.stage()))
         {
             if !names.contains(&dep) {
-                let key = if s.from.as_ref() == Some(dep) {
+                let key = if s.from.as_ref().map(FromRef::stage) == Some(dep) {
                     "from"
                 } else if s.after.contains(dep) {
                     "after"
@@ -427,7 +510,15 @@ fn parse_with_seed(
                 ));
             }
             if dep == name {
-                return Err(e("from", "a stage cannot depend on itself".into()));
+                let key =
+                    if s.after.contains(dep) && s.from.as_ref().map(FromRef::stage) != Some(dep) {
+                        "after"
+                    } else if s.graft.is_some() {
+                        "graft.from"
+                    } else {
+                        "from"
+                    };
+                return Err(e(key, "a stage cannot depend on itself".into()));
             }
         }
         match (&s.graft, &s.train) {
@@ -464,10 +555,43 @@ fn parse_with_seed(
                 if u.window == 0 {
                     return Err(e("train.until.window", "must be at least 1".into()));
                 }
-                if !(u.success_rate > 0.0 && u.success_rate <= 1.0) {
+                if u.success_rate.is_none() && u.greedy_success.is_none() {
                     return Err(e(
-                        "train.until.success_rate",
-                        format!("must be in (0, 1] (got {})", u.success_rate),
+                        "train.until",
+                        "needs `success_rate` or `greedy_success` (or both)".into(),
+                    ));
+                }
+                for (k, v) in [
+                    ("success_rate", u.success_rate),
+                    ("greedy_success", u.greedy_success),
+                ] {
+                    if let Some(v) = v {
+                        if !(v > 0.0 && v <= 1.0) {
+                            return Err(e(
+                                &format!("train.until.{k}"),
+                                format!("must be in (0, 1] (got {v})"),
+                            ));
+                        }
+                    }
+                }
+                if u.greedy_success.is_some() && t.eval.is_none() {
+                    return Err(e(
+                        "train.until.greedy_success",
+                        "needs `train.eval: {every: N, episodes: M}` to evaluate greedily".into(),
+                    ));
+                }
+            }
+            if let Some(ev) = &t.eval {
+                if ev.every == 0 || ev.episodes == 0 {
+                    return Err(e(
+                        "train.eval",
+                        "`every` and `episodes` must be at least 1".into(),
+                    ));
+                }
+                if ev.episodes > 100_000 {
+                    return Err(e(
+                        "train.eval.episodes",
+                        format!("{} is too many (at most 100000)", ev.episodes),
                     ));
                 }
             }
@@ -501,8 +625,28 @@ fn parse_with_seed(
         let s = spec.stages.get(&name).expect("known stage");
         let e = |key: &str, m: String| ctx.err(Some(&name), Some(key), m);
         let seed = s.seed.unwrap_or_else(|| stage_seed(spec.seed, &name));
+        // Which of the parent's checkpoints this stage loads: `best` where the parent keeps
+        // one (a train stage with `eval`), unless the file says `final`.
+        let choose = |from: &FromRef, key: &str| -> Result<CheckpointChoice, SpecError> {
+            let p = &resolved[from.stage()];
+            let keeps_best =
+                matches!(&p.kind, StageKind::Train { train, .. } if train.eval.is_some());
+            match from.checkpoint() {
+                Some(CheckpointChoice::Best) if !keeps_best => Err(e(
+                    key,
+                    format!(
+                        "stage `{}` keeps no best checkpoint (it has no `train.eval`); use `checkpoint: final`",
+                        p.name
+                    ),
+                )),
+                Some(c) => Ok(c),
+                None if keeps_best => Ok(CheckpointChoice::Best),
+                None => Ok(CheckpointChoice::Final),
+            }
+        };
         let stage = if let Some(g) = &s.graft {
-            let parent = &resolved[&g.from];
+            let parent_checkpoint = choose(&g.from, "graft.from")?;
+            let parent = &resolved[g.from.stage()];
             let fingers = crate::surgery::plan_fingers(&hand, &parent.fingers, &g.add, &g.remove)
                 .map_err(|err| e("graft.add", err.to_string()))?;
             let mut hidden = parent.hidden.clone();
@@ -528,7 +672,8 @@ fn parse_with_seed(
             }
             Stage {
                 name: name.clone(),
-                parent: Some(g.from.clone()),
+                parent: Some(g.from.stage().clone()),
+                parent_checkpoint,
                 after: s.after.clone(),
                 fingers,
                 hidden,
@@ -548,7 +693,11 @@ fn parse_with_seed(
                 let (k, msg) = m.split_once(": ").unwrap_or(("task", &m));
                 e(k, msg.to_string())
             })?;
-            let parent = s.from.clone();
+            let parent = s.from.as_ref().map(|f| f.stage().clone());
+            let parent_checkpoint = match &s.from {
+                Some(f) => choose(f, "from")?,
+                None => CheckpointChoice::Final,
+            };
             let given = s.fingers.clone().or_else(|| spec.defaults.fingers.clone());
             let parent_fingers = parent.as_ref().map(|p| resolved[p].fingers.clone());
             let fingers = match (&given, &parent_fingers) {
@@ -620,6 +769,7 @@ fn parse_with_seed(
             Stage {
                 name: name.clone(),
                 parent,
+                parent_checkpoint,
                 after: s.after.clone(),
                 fingers,
                 hidden: agent.hidden.clone(),
