@@ -196,11 +196,24 @@ pub enum CheckpointError {
     Mismatch { path: String, diffs: Vec<String> },
     #[error("{path} already exists (use --force to overwrite)")]
     Exists { path: String },
+    #[error("{path}: tensor `{name}` has {count} non-finite value(s) (NaN or infinite); the network is broken")]
+    NonFinite {
+        path: String,
+        name: String,
+        count: usize,
+    },
+    #[error("{path} exists and is not a regular file; refusing to replace it")]
+    NotRegular { path: String },
 }
 
+/// Largest safetensors header accepted (a curriculum checkpoint's is a few KB).
+const MAX_HEADER: u64 = 16 << 20;
+
 impl Checkpoint {
+    /// The checkpoint holds tensor group `prefix` (any of its tensors).
     pub fn has(&self, prefix: &str) -> bool {
-        self.tensors.contains_key(&format!("{prefix}.0.weight"))
+        let p = format!("{prefix}.");
+        self.tensors.keys().any(|k| k.starts_with(&p))
     }
 
     /// Check that tensors and metadata agree (every group complete, every shape right).
@@ -245,6 +258,31 @@ impl Checkpoint {
             return Err(CheckpointError::BadMetadata {
                 path: path.into(),
                 message: e.to_string(),
+            });
+        }
+        for (name, t) in &self.tensors {
+            let count = t.data.iter().filter(|v| !v.is_finite()).count();
+            if count > 0 {
+                return Err(CheckpointError::NonFinite {
+                    path: path.into(),
+                    name: name.clone(),
+                    count,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Hidden sizes a checkpoint may declare: each in 1..=MAX_HIDDEN.
+    fn check_hidden(meta: &Metadata, path: &str) -> Result<(), CheckpointError> {
+        let max = crate::agent::config::MAX_HIDDEN;
+        if meta.hidden.is_empty() || meta.hidden.iter().any(|&h| h == 0 || h > max) {
+            return Err(CheckpointError::BadMetadata {
+                path: path.into(),
+                message: format!(
+                    "hidden sizes {:?}: each layer needs 1..={max} units",
+                    meta.hidden
+                ),
             });
         }
         Ok(())
@@ -327,6 +365,7 @@ impl Checkpoint {
                 path: path.into(),
                 message: e.to_string(),
             })?;
+        Checkpoint::check_hidden(&meta, path)?;
         let mut tensors = BTreeMap::new();
         for (name, view) in st.tensors() {
             if view.dtype() != Dtype::F32 {
@@ -349,12 +388,62 @@ impl Checkpoint {
     }
 
     /// Load and validate a checkpoint file.
+    /// The header is read and checked first, so a large file from another tool (or a
+    /// crafted one) is refused before its data is read.
     pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
         let p = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|e| CheckpointError::Io {
+        let io = |e: std::io::Error| CheckpointError::Io {
             path: p.clone(),
             message: e.to_string(),
-        })?;
+        };
+        let corrupt = |m: String| CheckpointError::Corrupt {
+            path: p.clone(),
+            message: m,
+        };
+        let mut f = std::fs::File::open(path).map_err(io)?;
+        let md = f.metadata().map_err(io)?;
+        if !md.is_file() {
+            return Err(io(std::io::Error::other("not a regular file")));
+        }
+        let len = md.len();
+        let mut n8 = [0u8; 8];
+        std::io::Read::read_exact(&mut f, &mut n8)
+            .map_err(|_| corrupt("shorter than a safetensors header".into()))?;
+        let n = u64::from_le_bytes(n8);
+        if n > MAX_HEADER || n + 8 > len {
+            return Err(corrupt(format!(
+                "header length {n} does not fit the file ({len} bytes)"
+            )));
+        }
+        let mut header = vec![0u8; n as usize];
+        std::io::Read::read_exact(&mut f, &mut header).map_err(io)?;
+        let h: serde_json::Value = serde_json::from_slice(&header)
+            .map_err(|e| corrupt(format!("header is not JSON: {e}")))?;
+        let Some(json) = h
+            .get("__metadata__")
+            .and_then(|m| m.get("curriculum"))
+            .and_then(|v| v.as_str())
+        else {
+            return Err(CheckpointError::Foreign { path: p.clone() });
+        };
+        // Sizes the metadata declares must be sane before the data is read.
+        if let Ok(meta) = serde_json::from_str::<Metadata>(json) {
+            Checkpoint::check_hidden(&meta, &p)?;
+            let floats: u64 = meta
+                .layer_shapes()
+                .iter()
+                .map(|[o, i]| (*o as u64) * (*i as u64) + *o as u64)
+                .sum();
+            // Four groups at most (q, target, adam.m, adam.v).
+            if len > n + 8 + 4 * 4 * floats + 4096 {
+                return Err(corrupt(format!(
+                    "{len} bytes is more than a network of hidden sizes {:?} can hold",
+                    meta.hidden
+                )));
+            }
+        }
+        drop(f);
+        let bytes = std::fs::read(path).map_err(io)?;
         Checkpoint::from_bytes(&bytes, &p)
     }
 
@@ -475,6 +564,12 @@ pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: bool) -> Result<(), Ch
     };
     if !overwrite && path.exists() {
         return Err(CheckpointError::Exists { path: p.clone() });
+    }
+    // `--force` replaces files, never devices, folders or pipes.
+    if let Ok(m) = std::fs::metadata(path) {
+        if !m.is_file() {
+            return Err(CheckpointError::NotRegular { path: p.clone() });
+        }
     }
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),

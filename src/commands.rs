@@ -55,6 +55,12 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Eval(a) => eval(&a),
         Command::Graft(a) => graft(&a),
         Command::Export { from, out, force } => {
+            if same_file(&out, &from) {
+                return Err(bad_input(format!(
+                    "{}: export never overwrites its input (it would drop the target network, Adam and the RNG); give another OUT",
+                    out.display()
+                )));
+            }
             let ck = Checkpoint::load(&from).map_err(bad_input)?;
             let mut small = ck.weights_only();
             small.meta.parent_hash = Some(file_hash(&from).map_err(bad_input)?);
@@ -73,6 +79,14 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             threads,
             quick,
         } => bench(&what, seconds, threads, quick),
+    }
+}
+
+/// Both paths name the same existing file.
+fn same_file(x: &Path, y: &Path) -> bool {
+    match (x.canonicalize(), y.canonicalize()) {
+        (Ok(p), Ok(q)) => p == q,
+        _ => false,
     }
 }
 
@@ -266,11 +280,7 @@ fn graft(a: &GraftArgs) -> anyhow::Result<i32> {
             a.from.with_file_name(format!("{stem}{tag}.safetensors"))
         }
     };
-    let same = |x: &Path, y: &Path| match (x.canonicalize(), y.canonicalize()) {
-        (Ok(p), Ok(q)) => p == q,
-        _ => false,
-    };
-    if same(&out, &a.from) {
+    if same_file(&out, &a.from) {
         return Err(bad_input(format!(
             "{}: graft never overwrites its input; give another --out",
             out.display()
@@ -482,6 +492,15 @@ fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
             )
         })
         .transpose()?;
+    if a.episodes == 0 {
+        return Err(bad_input("--episodes 0: evaluate at least one episode"));
+    }
+    if a.episodes > 1_000_000 {
+        return Err(bad_input(format!(
+            "--episodes {}: at most 1000000",
+            a.episodes
+        )));
+    }
     if !(0.0..=1.0).contains(&a.epsilon) {
         return Err(bad_input(format!(
             "--epsilon {}: must be in [0, 1]",

@@ -127,6 +127,8 @@ pub enum HandError {
     },
     #[error("unknown hand `{name}`: no file {path}")]
     UnknownHand { name: String, path: String },
+    #[error("unknown hand `{name}`: a hand is named by a plain name (letters, digits, `_`, `-`), such as `mpl` or `gripper`")]
+    BadHandName { name: String },
 }
 
 /// Normalise a user-given finger name: `middle_finger` = `middle`.
@@ -150,7 +152,19 @@ pub fn models_dir() -> PathBuf {
 impl Hand {
     /// Load a hand by name (`mpl`, `gripper`) from `models_dir()`.
     pub fn by_name(name: &str) -> Result<Hand, HandError> {
+        // Only plain names: a name from a file (a checkpoint's metadata) must not reach
+        // outside models/.
+        let plain = !name.is_empty()
+            && name.len() <= 64
+            && name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
         let path = models_dir().join(format!("{name}.hand.yaml"));
+        if !plain {
+            return Err(HandError::BadHandName {
+                name: name.escape_debug().to_string(),
+            });
+        }
         if !path.exists() {
             return Err(HandError::UnknownHand {
                 name: name.to_string(),

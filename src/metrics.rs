@@ -161,6 +161,23 @@ pub fn first_reaching(rows: &[Row], level: f64, window: usize) -> Option<u64> {
     None
 }
 
+/// [`plot_curve`] to a temp file in the same folder, then renamed: a full disk or a
+/// crash never leaves a half-written `curve.svg`.
+pub fn plot_curve_atomic(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    let r = plot_curve(rows, title, &tmp).and_then(|_| {
+        let bytes = std::fs::read(&tmp)?;
+        crate::checkpoint::write_atomic(path, &bytes, true)?;
+        Ok(())
+    });
+    let _ = std::fs::remove_file(&tmp);
+    r
+}
+
 /// Learning curve: success-rate moving average, episode reward and mean max-Q against
 /// episode, as an SVG (no fonts needed).
 pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> {

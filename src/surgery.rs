@@ -91,6 +91,12 @@ pub enum SurgeryError {
     },
     #[error("cannot remove every finger")]
     NoFingersLeft,
+    #[error("widen: {size} units for hidden layer {layer} is too wide (at most {max})")]
+    TooWide {
+        layer: usize,
+        size: usize,
+        max: usize,
+    },
 }
 
 /// Where a new entry's weights come from.
@@ -349,6 +355,13 @@ fn widen(
         return Err(SurgeryError::NoLayer { layer, count });
     }
     let h = ck.meta.hidden[layer];
+    if size > crate::agent::config::MAX_HIDDEN {
+        return Err(SurgeryError::TooWide {
+            layer,
+            size,
+            max: crate::agent::config::MAX_HIDDEN,
+        });
+    }
     if size <= h {
         return Err(SurgeryError::NotWider {
             layer,

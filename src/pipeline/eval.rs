@@ -65,12 +65,22 @@ pub fn evaluate(
     let mut agent = super::nets::acting_agent(&ck, acting.mode, seed)?;
     let mode = agent.config().mode;
     let layout = ck.meta.layout.clone();
+    // A task the hand cannot run (a start height outside the arm's range, ...) is the
+    // user's input: exit 2.
     let mut envs =
-        super::runner::build_envs(&hand, &ck.meta.fingers, &task, n_envs.max(1), seed, 0)?;
+        super::runner::build_envs(&hand, &ck.meta.fingers, &task, n_envs.max(1), seed, 0)
+            .map_err(|e| crate::commands::bad_input(format!("{}: {e:#}", path.display())))?;
     if envs[0].layout() != &layout {
+        let want = crate::checkpoint::Expect {
+            layout: Some(envs[0].layout()),
+            ..Default::default()
+        };
         return Err(crate::commands::bad_input(format!(
-            "{}: the task's layout differs from the checkpoint's (ops or touch_only changed)",
-            path.display()
+            "{}: the checkpoint's network does not fit hand `{}` with fingers [{}] on this task:\n  {}",
+            path.display(),
+            hand.name(),
+            ck.meta.fingers.join(", "),
+            want.diff(&ck.meta).join("\n  ")
         )));
     }
     let t0 = std::time::Instant::now();

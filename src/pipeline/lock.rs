@@ -67,7 +67,12 @@ impl Lock {
         if !path.exists() {
             return Ok(Lock::default());
         }
-        let text = std::fs::read_to_string(path)?;
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            anyhow::anyhow!(
+                "{}: unreadable lock file ({e}); move it away to rebuild every stage",
+                path.display()
+            )
+        })?;
         serde_json::from_str(&text).map_err(|e| {
             anyhow::anyhow!(
                 "{}: unreadable lock file ({e}); move it away to rebuild every stage",

@@ -79,7 +79,8 @@ pub fn agent_from(
 }
 
 /// An agent that only acts: the checkpoint's online weights and stored agent config
-/// (its action mode unless `mode` overrides it), with a replay memory of one batch.
+/// (its action mode unless `mode` overrides it). It never learns, so its replay memory
+/// holds one transition whatever batch or capacity the stored config names.
 pub fn acting_agent(ck: &Checkpoint, mode: Option<ActionMode>, seed: u64) -> anyhow::Result<Agent> {
     let mut cfg: AgentConfig = ck
         .meta
@@ -91,7 +92,8 @@ pub fn acting_agent(ck: &Checkpoint, mode: Option<ActionMode>, seed: u64) -> any
     if let Some(m) = mode {
         cfg.mode = m;
     }
-    cfg.replay.capacity = cfg.batch.max(1);
+    cfg.replay.capacity = 1;
+    cfg.batch = 1;
     agent_from(ck, cfg, ck.meta.layout.clone(), seed, false)
 }
 

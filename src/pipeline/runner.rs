@@ -356,8 +356,14 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
         println!("every stage is up to date; nothing to train");
         return Ok(report);
     }
-    std::fs::create_dir_all(&cdir)?;
+    std::fs::create_dir_all(&cdir).map_err(|e| {
+        crate::commands::bad_input(format!(
+            "{}: cannot create the checkpoint folder: {e}",
+            cdir.display()
+        ))
+    })?;
     let _guard = RunGuard::acquire(&cdir)?;
+    remove_stale_temp_files(&cdir);
     install_interrupt_handler();
     let shared = Shared {
         cur,
@@ -493,15 +499,20 @@ impl RunGuard {
             {
                 Ok(mut f) => {
                     use std::io::Write;
-                    writeln!(f, "{}", std::process::id())?;
+                    let me = std::process::id().to_string();
+                    writeln!(f, "{me} {}", process_start(&me).unwrap_or_default())?;
                     return Ok(RunGuard { path });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    let pid = std::fs::read_to_string(&path)
-                        .unwrap_or_default()
-                        .trim()
-                        .to_string();
-                    let alive = !pid.is_empty() && Path::new(&format!("/proc/{pid}")).exists();
+                    let text = std::fs::read_to_string(&path).unwrap_or_default();
+                    let mut it = text.split_whitespace();
+                    let pid = it.next().unwrap_or_default().to_string();
+                    let started = it.next().map(String::from);
+                    // The PID is alive and, where the file recorded it, started at the same
+                    // time (a reused PID after a SIGKILL is another process).
+                    let alive = !pid.is_empty()
+                        && Path::new(&format!("/proc/{pid}")).exists()
+                        && started.is_none_or(|s| process_start(&pid).as_deref() == Some(&s));
                     if alive {
                         return Err(crate::commands::bad_input(format!(
                             "{}: another `curriculum run` (pid {pid}) is training this curriculum; wait for it or stop it",
@@ -518,6 +529,14 @@ impl RunGuard {
             path.display()
         ))
     }
+}
+
+/// A process's start time (clock ticks since boot, field 22 of /proc/PID/stat).
+fn process_start(pid: &str) -> Option<String> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // The command name (field 2) may hold spaces: count fields after its closing paren.
+    let rest = &stat[stat.rfind(')')? + 1..];
+    rest.split_whitespace().nth(19).map(String::from)
 }
 
 impl Drop for RunGuard {
@@ -537,10 +556,44 @@ fn bar(sh: &Shared, name: &str, len: u64) -> ProgressBar {
     b
 }
 
+/// Temp files (`.NAME.tmp-PID`) that a killed process left in the curriculum folder and
+/// its stage folders: removed when their PID is not a live process.
+fn remove_stale_temp_files(cdir: &Path) {
+    let mut dirs = vec![cdir.to_path_buf()];
+    if let Ok(rd) = std::fs::read_dir(cdir) {
+        dirs.extend(rd.flatten().map(|e| e.path()).filter(|p| p.is_dir()));
+    }
+    for d in dirs {
+        let Ok(rd) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in rd.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let Some(pid) = name
+                .strip_prefix('.')
+                .and_then(|n| n.rsplit_once(".tmp-"))
+                .map(|(_, pid)| pid.to_string())
+            else {
+                continue;
+            };
+            let dead = pid.parse::<u32>().is_ok_and(|p| {
+                p != std::process::id() && !Path::new(&format!("/proc/{p}")).exists()
+            });
+            if dead {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
 fn run_stage(sh: &Shared, s: &Stage, p: &Planned) -> anyhow::Result<StageResult> {
     let dir = stage_dir(sh.cur, &sh.opts.root, &s.name);
     std::fs::create_dir_all(&dir)?;
-    std::fs::write(dir.join("stage.yaml"), serde_yaml::to_string(s)?)?;
+    crate::checkpoint::write_atomic(
+        &dir.join("stage.yaml"),
+        serde_yaml::to_string(s)?.as_bytes(),
+        true,
+    )?;
     match &s.kind {
         StageKind::Graft(g) => run_graft(sh, s, p, g, &dir),
         StageKind::Train { .. } => run_train(sh, s, p, &dir),
@@ -1044,7 +1097,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
     }
     let rows = crate::metrics::read_csv(&metrics_path)?;
     let title = format!("{} / {}  ({} episodes)", sh.cur.name, s.name, rows.len());
-    if let Err(e) = crate::metrics::plot_curve(&rows, &title, &dir.join("curve.svg")) {
+    if let Err(e) = crate::metrics::plot_curve_atomic(&rows, &title, &dir.join("curve.svg")) {
         sh.log(&format!("{}: could not draw curve.svg: {e}", s.name));
     }
     let best_hash = if best_path.exists() && best.is_some() {

@@ -427,14 +427,92 @@ pub fn load(path: &Path) -> Result<Curriculum, SpecError> {
 /// As `load`, with the curriculum seed overridden (`run --seed`).
 pub fn load_with_seed(path: &Path, seed: Option<u64>) -> Result<Curriculum, SpecError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| SpecError {
+    let fail = |line: Option<String>, message: String| SpecError {
         file: file.clone(),
-        line: None,
+        line,
         stage: None,
         key: None,
-        message: format!("cannot read: {e}"),
+        message,
+    };
+    // Bounded before reading: a curriculum is a few KB.
+    let len = std::fs::metadata(path)
+        .map_err(|e| fail(None, format!("cannot read: {e}")))?
+        .len();
+    if len > MAX_FILE_BYTES {
+        return Err(fail(
+            None,
+            format!("{len} bytes is too large for a curriculum file (at most {MAX_FILE_BYTES})"),
+        ));
+    }
+    let bytes = std::fs::read(path).map_err(|e| fail(None, format!("cannot read: {e}")))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+        fail(
+            Some(line.to_string()),
+            format!("not UTF-8 text (invalid byte at offset {at}); is this a curriculum file?"),
+        )
     })?;
     parse_with_seed(&text, &file, seed)
+}
+
+/// The largest curriculum file accepted, and the deepest nesting (YAML's scanner is slow
+/// on pathological nesting, so both are checked before parsing).
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
+pub const MAX_DEPTH: usize = 32;
+
+/// The deepest nesting of flow brackets, and the line where it first exceeds `MAX_DEPTH`.
+fn too_deep(text: &str) -> Option<usize> {
+    let (mut depth, mut line) = (0usize, 1usize);
+    let mut indent_levels: Vec<usize> = Vec::new();
+    let mut at_line_start = true;
+    let mut col = 0usize;
+    let mut in_comment = false;
+    let mut prev = ' ';
+    for c in text.chars() {
+        let before = std::mem::replace(&mut prev, c);
+        match c {
+            '\n' => {
+                line += 1;
+                at_line_start = true;
+                in_comment = false;
+                col = 0;
+                continue;
+            }
+            _ if in_comment => continue,
+            '#' if before.is_whitespace() => {
+                in_comment = true;
+                continue;
+            }
+            ' ' | '-' if at_line_start => {
+                col += 1;
+                continue;
+            }
+            _ => {}
+        }
+        if at_line_start {
+            at_line_start = false;
+            // Block nesting: the number of distinct indentation levels open.
+            while indent_levels.last().is_some_and(|&l| l >= col) {
+                indent_levels.pop();
+            }
+            indent_levels.push(col);
+            if indent_levels.len() + depth > MAX_DEPTH {
+                return Some(line);
+            }
+        }
+        match c {
+            '[' | '{' => {
+                depth += 1;
+                if depth + indent_levels.len() > MAX_DEPTH {
+                    return Some(line);
+                }
+            }
+            ']' | '}' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    None
 }
 
 /// Parse and validate curriculum text; `file` is used in messages.
@@ -451,6 +529,22 @@ fn parse_with_seed(
         file: file.to_string(),
         text,
     };
+    if text.len() as u64 > MAX_FILE_BYTES {
+        return Err(ctx.err(
+            None,
+            None,
+            format!("too large for a curriculum (at most {MAX_FILE_BYTES} bytes)"),
+        ));
+    }
+    if let Some(line) = too_deep(text) {
+        return Err(SpecError {
+            file: file.to_string(),
+            line: Some(line.to_string()),
+            stage: None,
+            key: None,
+            message: format!("nested more than {MAX_DEPTH} levels deep; a curriculum needs a few"),
+        });
+    }
     let mut spec: FileSpec = serde_yaml::from_str(text).map_err(|e| yaml_error(file, &e))?;
     if let Some(s) = seed_override {
         spec.seed = s;
@@ -469,17 +563,21 @@ fn parse_with_seed(
             message: format!("`{}` cannot be a folder name", spec.name),
         });
     }
+    let hand_line = text
+        .lines()
+        .position(|l| l.starts_with("hand:"))
+        .map(|i| (i + 1).to_string());
     let hand = Hand::by_name(&spec.hand).map_err(|e| SpecError {
         file: file.to_string(),
-        line: None,
+        line: hand_line.clone(),
         stage: None,
         key: Some("hand".into()),
         message: e.to_string(),
     })?;
     let names: Vec<&String> = spec.stages.keys().collect();
     for (name, s) in spec.stages.iter() {
-        if name.contains(['/', '\\']) || name.starts_with('.') {
-            return Err(ctx.err(Some(name), None, "stage names must be plain folder names"));
+        if let Err(why) = check_stage_name(name) {
+            return Err(ctx.err(Some(name), None, why));
         }
         let e = |key: &str, m: String| ctx.err(Some(name), Some(key), m);
         for dep in s
@@ -621,6 +719,8 @@ fn parse_with_seed(
     }
     // Resolve in dependency order: fingers, merged agent/task, loader grafts.
     let mut resolved: BTreeMap<String, Stage> = BTreeMap::new();
+    // The hand's model, loaded once if a task needs checking against it.
+    let mut model: Option<Result<crate::mujoco::Model, String>> = None;
     for name in graph.topo_order() {
         let s = spec.stages.get(&name).expect("known stage");
         let e = |key: &str, m: String| ctx.err(Some(&name), Some(key), m);
@@ -648,7 +748,21 @@ fn parse_with_seed(
             let parent_checkpoint = choose(&g.from, "graft.from")?;
             let parent = &resolved[g.from.stage()];
             let fingers = crate::surgery::plan_fingers(&hand, &parent.fingers, &g.add, &g.remove)
-                .map_err(|err| e("graft.add", err.to_string()))?;
+                .map_err(|err| {
+                // Name the list the offending finger came from.
+                let msg = err.to_string();
+                let key = if g.remove.iter().any(|r| msg.contains(&format!("`{r}`")))
+                    || matches!(
+                        err,
+                        crate::surgery::SurgeryError::NotPresent(_)
+                            | crate::surgery::SurgeryError::NoFingersLeft
+                    ) {
+                    "graft.remove"
+                } else {
+                    "graft.add"
+                };
+                e(key, msg)
+            })?;
             let mut hidden = parent.hidden.clone();
             for (&layer, &size) in &g.widen {
                 match hidden.get(layer) {
@@ -658,6 +772,15 @@ fn parse_with_seed(
                             format!(
                                 "hidden layer {layer} does not exist (parent has {})",
                                 hidden.len()
+                            ),
+                        ))
+                    }
+                    Some(_) if size > crate::agent::config::MAX_HIDDEN => {
+                        return Err(e(
+                            "graft.widen",
+                            format!(
+                                "{size} units for layer {layer} is too wide (at most {})",
+                                crate::agent::config::MAX_HIDDEN
                             ),
                         ))
                     }
@@ -693,6 +816,31 @@ fn parse_with_seed(
                 let (k, msg) = m.split_once(": ").unwrap_or(("task", &m));
                 e(k, msg.to_string())
             })?;
+            if !task.preshape.is_empty() || task.start_height.hi() > 0.0 {
+                let m = model.get_or_insert_with(|| hand.load_model().map_err(|x| x.to_string()));
+                let m = m.as_ref().map_err(|x| e("hand", x.clone()))?;
+                for j in task.preshape.keys() {
+                    if m.id(crate::mujoco::ObjKind::Joint, j).is_err() {
+                        return Err(e(
+                            &format!("task.preshape.{j}"),
+                            format!("hand `{}` has no joint `{j}`", hand.name()),
+                        ));
+                    }
+                }
+                if let Ok(z) = m.id(crate::mujoco::ObjKind::Joint, &hand.spec.arm.z.joint) {
+                    let [lo, hi] = m.jnt_range(z);
+                    if task.start_height.lo() < lo || task.start_height.hi() > hi {
+                        return Err(e(
+                            "task.start_height",
+                            format!(
+                                "{} is outside the arm's height range [{lo}, {hi}] m of hand `{}`",
+                                task.start_height,
+                                hand.name()
+                            ),
+                        ));
+                    }
+                }
+            }
             let parent = s.from.as_ref().map(|f| f.stage().clone());
             let parent_checkpoint = match &s.from {
                 Some(f) => choose(f, "from")?,
@@ -804,6 +952,43 @@ impl StageSpec {
     fn steps_zero(&self) -> bool {
         self.train.as_ref().and_then(|t| t.steps) == Some(0)
     }
+}
+
+/// Names that the checkpoint folder layout uses for itself.
+const RESERVED: [&str; 4] = ["sweeps", "report", "curriculum.lock", "examples"];
+
+/// A stage name is a folder name: 1-64 of `[A-Za-z0-9_-]`, not a reserved name and not
+/// `seed-<n>` (the per-seed folders).
+pub fn check_stage_name(name: &str) -> Result<(), String> {
+    let shown = name.escape_debug().to_string();
+    if name.is_empty() {
+        return Err("a stage name cannot be empty".into());
+    }
+    if name.chars().count() > 64 {
+        return Err(format!(
+            "stage name `{}...` is longer than 64 characters",
+            shown.chars().take(20).collect::<String>()
+        ));
+    }
+    if !name
+        .chars()
+        .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+    {
+        return Err(format!(
+            "stage name `{shown}`: use only letters, digits, `_` and `-`"
+        ));
+    }
+    let lower = name.to_ascii_lowercase();
+    if RESERVED.contains(&lower.as_str())
+        || lower
+            .strip_prefix("seed-")
+            .is_some_and(|n| n.chars().all(|c| c.is_ascii_digit()))
+    {
+        return Err(format!(
+            "stage name `{name}` is reserved (the checkpoint folder uses it)"
+        ));
+    }
+    Ok(())
 }
 
 /// A stage's seed when the file gives none: derived from the curriculum seed and the
