@@ -13,12 +13,15 @@ other_touch: [S_palm_thumb, S_palm_pinky, S_palm_side, S_palm_back]
 # Held at these targets (radians) at the start of every episode unless the task overrides:
 # the study pre-bent thumb and index near the object and flexed the wrist.
 preshape:
-  wrist_FLEX: 0.0
-  thumb_ABD: 0.85
-  thumb_MCP: 0.2
-  thumb_PIP: 0.2
-  thumb_DIP: 0.1
-  index_MCP: 0.05
+  wrist_FLEX: -0.8
+  thumb_ABD: 1.4
+  thumb_MCP: 0.0
+  thumb_PIP: 0.0
+  thumb_DIP: 0.0
+  index_MCP: 0.25
+  middle_MCP: 0.3
+  ring_MCP: 0.9
+  pinky_MCP: 0.9
 # Action step sizes: joint targets change by `joint_step` rad, the arm by `arm_step` m.
 joint_step: 0.05
 arm_step: 0.01

@@ -1,10 +1,15 @@
-<!-- The MPL (Modular Prosthetic Limb) hand rebuilt from primitives (capsules, boxes), with
-     the study's joint names, ranges, 13 position servos (gain 10), couplings and 19 touch
-     sensors, plus x/y/z arm slides (arm_z qpos = wrist height - 0.04 m). Frame: with all
-     joints at 0 the fingers point down (-z) and the palm faces +x; finger flexion moves
-     fingertips toward +x, thumb flexion moves the thumb tip down and toward the index.
-     Dimensions are close to an adult hand (palm 8 x 9 cm, index 9 cm).
-     Table top at z = 0; the object rests on it at the origin, between thumb and index. -->
+<!-- The MPL (Modular Prosthetic Limb) right hand rebuilt from primitives (capsules, boxes).
+     Kinematics follow the real MPL (link lengths, finger-base and thumb-base offsets,
+     wrist chain; /work/shared/MPL-FACTS.md), with the study's joint names, ranges, 13
+     position servos (gain 10), couplings and 19 touch sensors (SEED-FACTS.md), plus x/y/z
+     arm slides. models/README.md gives the source of every number.
+     Frame: with all joints at 0 the fingers point down (-z), the palm faces +x and the
+     index side is +y; finger flexion moves fingertips toward +x; thumb_ABD swings the
+     thumb from the index side (+y) round to the front of the palm (+x), thumb flexion
+     curls it down and back toward the fingers.
+     Heights: table top at z = 0; the object rests on it at the origin, between thumb and
+     index. arm_z qpos = h puts the wrist flexion axis at z = h + 0.0855, so that at
+     h = 0.10 the preshaped fingertips are just above the table. -->
 <mujoco model="mpl_hand">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="Euler"/>
@@ -13,8 +18,9 @@
   <default>
     <joint armature="0.01" damping="0.2"/>
     <!-- Hand geoms (contype 2, conaffinity 1) never collide with each other; they touch the
-         table and the object (contype 1, conaffinity 3). -->
-    <geom contype="2" conaffinity="1" friction="1 0.01 0.0001" condim="4" solref="0.004 1" density="1000" rgba="0.75 0.75 0.78 1"/>
+         table and the object (contype 1, conaffinity 3). condim 6: sliding, torsional and
+         rolling friction, as in the real MPL model. -->
+    <geom contype="2" conaffinity="1" condim="6" friction="1 0.01 0.0005" solref="0.004 1" density="1000" rgba="0.75 0.75 0.78 1"/>
     <site type="box" rgba="1 0.2 0.2 0.25"/>
     <position kp="10"/>
     <default class="flex">
@@ -26,106 +32,148 @@
     <default class="wrist">
       <joint damping="0.4"/>
     </default>
+    <!-- Soft, high-friction pads on the palmar side of every phalanx. -->
+    <default class="pad">
+      <geom friction="2 0.02 0.001" solref="0.01 1" solimp="0.9 0.95 0.004" density="500" rgba="0.35 0.35 0.4 1"/>
+    </default>
   </default>
 
   <worldbody>
     <light pos="0 0 1.5" dir="0 0 -1"/>
     <geom name="table" contype="1" conaffinity="3" type="box" size="0.5 0.5 0.02" pos="0 0 -0.02" rgba="0.55 0.4 0.3 1"/>
 
-    <body name="arm" pos="-0.045 -0.03 0">
+    <body name="arm" pos="0.047 -0.034 0.124">
       <joint name="arm_x" type="slide" axis="1 0 0" range="-0.2 0.2" damping="20"/>
       <joint name="arm_y" type="slide" axis="0 1 0" range="-0.2 0.2" damping="20"/>
-      <joint name="arm_z" type="slide" axis="0 0 1" range="0.05 0.5" damping="20"/>
-      <geom name="forearm" type="capsule" fromto="0 0 0.06 0 0 0.3" size="0.02" mass="0.2" contype="0" conaffinity="0"/>
-      <body name="palm" pos="0 0 0.04">
+      <joint name="arm_z" type="slide" axis="0 0 1" range="0.05 0.5" damping="100"/>
+      <geom name="forearm" type="capsule" fromto="0 0 0.02 0 0 0.2" size="0.025" mass="0.2" contype="0" conaffinity="0"/>
+      <body name="wrist_rot">
         <joint name="wrist_PRO" class="wrist" axis="0 0 1" range="-1.57 1.57"/>
-        <joint name="wrist_UDEV" class="wrist" axis="1 0 0" range="-0.261 0.785"/>
-        <joint name="wrist_FLEX" class="wrist" axis="0 -1 0" range="-1.04 1.04"/>
-        <geom name="palm" type="box" pos="0 0 -0.05" size="0.012 0.042 0.046" mass="0.1"/>
-        <geom name="thenar" type="capsule" fromto="0.012 0.028 -0.03 0.024 0.03 -0.05" size="0.011" mass="0.02"/>
-        <site name="S_palm_thumb" pos="0.016 0.02 -0.045" size="0.006 0.02 0.03"/>
-        <site name="S_palm_pinky" pos="0.016 -0.022 -0.06" size="0.006 0.02 0.03"/>
-        <site name="S_palm_side" pos="0 0.045 -0.05" size="0.013 0.006 0.045"/>
-        <site name="S_palm_back" pos="-0.016 0 -0.05" size="0.006 0.042 0.046"/>
-        <body name="thumb_metacarpal" pos="0.03 0.03 -0.05">
-          <joint name="thumb_ABD" class="thumb" range="0 2.07"/>
-          <geom name="thumb_metacarpal" type="capsule" fromto="0 0 0 0.04 0 0" size="0.011"/>
-          <body name="thumb_proximal" pos="0.04 0 0">
-            <joint name="thumb_MCP" class="thumb" range="0 1.03"/>
-            <geom name="thumb_proximal" type="capsule" fromto="0 0 0 0.032 0 0" size="0.0105"/>
-            <site name="S_thumb_proximal" pos="0.016 0 -0.005" size="0.016 0.0115 0.0065"/>
-            <body name="thumb_medial" pos="0.032 0 0">
-              <joint name="thumb_PIP" class="thumb" range="0 1.03"/>
-              <geom name="thumb_medial" type="capsule" fromto="0 0 0 0.025 0 0" size="0.01"/>
-              <site name="S_thumb_medial" pos="0.0125 0 -0.005" size="0.0125 0.011 0.0065"/>
-              <body name="thumb_distal" pos="0.025 0 0">
-                <joint name="thumb_DIP" class="thumb" range="-0.819 1.28"/>
-                <geom name="thumb_distal" type="capsule" fromto="0 0 0 0.022 0 0" size="0.0095"/>
-                <site name="S_thumb_distal" pos="0.0155 0 -0.004" size="0.0165 0.011 0.0075"/>
+        <inertial pos="0 0 -0.02" mass="0.05" diaginertia="2e-5 2e-5 2e-5"/>
+        <body name="wrist_dev" pos="0 0 -0.0441">
+          <joint name="wrist_UDEV" class="wrist" axis="1 0 0" range="-0.261 0.785"/>
+          <inertial pos="0 0 -0.015" mass="0.05" diaginertia="2e-5 2e-5 2e-5"/>
+          <body name="palm" pos="0 0 -0.030">
+            <joint name="wrist_FLEX" class="wrist" axis="0 -1 0" range="-1.04 1.04"/>
+            <geom name="palm" type="box" pos="-0.003 0.002 -0.038" size="0.013 0.044 0.034" mass="0.15"/>
+            <geom name="thenar" type="capsule" fromto="0.004 0.030 -0.016 0.004 0.016 -0.052" size="0.011" mass="0.02"/>
+            <site name="S_palm_thumb" pos="0.013 0.024 -0.036" size="0.006 0.018 0.024"/>
+            <site name="S_palm_pinky" pos="0.013 -0.022 -0.04" size="0.006 0.02 0.03"/>
+            <site name="S_palm_side" pos="-0.003 0.046 -0.038" size="0.014 0.006 0.034"/>
+            <site name="S_palm_back" pos="-0.016 0.002 -0.038" size="0.006 0.044 0.034"/>
+
+            <!-- Thumb: base (thumb0) 20.7 mm below the wrist axis, on the index side. -->
+            <body name="thumb0" pos="0.0101 0.0342 -0.0207" xyaxes="0 0.96 -0.28 -0.8244 0.1585 0.5433">
+              <joint name="thumb_ABD" axis="0 0 -1" range="0 2.07"/>
+              <geom name="thumb0" type="capsule" fromto="0 0 0 0.0209 0 0" size="0.011"/>
+              <body name="thumb_proximal" pos="0.0209 0 0">
+                <joint name="thumb_MCP" class="thumb" range="0 1.03"/>
+                <geom name="thumb_proximal" type="capsule" fromto="0 0 0 0.0335 0 0" size="0.0105"/>
+                <geom name="thumb_proximal_pad" class="pad" type="capsule" fromto="0.004 0 -0.004 0.030 0 -0.004" size="0.0085"/>
+                <site name="S_thumb_proximal" pos="0.01675 0 -0.0075" size="0.018 0.011 0.0075"/>
+                <body name="thumb_medial" pos="0.0335 0 0">
+                  <joint name="thumb_PIP" class="thumb" range="0 1.03"/>
+                  <geom name="thumb_medial" type="capsule" fromto="0 0 0 0.0335 0 0" size="0.010"/>
+                  <geom name="thumb_medial_pad" class="pad" type="capsule" fromto="0.004 0 -0.004 0.030 0 -0.004" size="0.008"/>
+                  <site name="S_thumb_medial" pos="0.01675 0 -0.0075" size="0.018 0.011 0.0075"/>
+                  <body name="thumb_distal" pos="0.0335 0 0">
+                    <joint name="thumb_DIP" class="thumb" range="-0.819 1.28"/>
+                    <geom name="thumb_distal" type="capsule" fromto="0 0 0 0.014 0 0" size="0.009"/>
+                    <geom name="thumb_distal_pad" class="pad" type="capsule" fromto="0.003 0 -0.003 0.015 0 -0.003" size="0.008"/>
+                    <site name="S_thumb_distal" pos="0.014 0 -0.006" size="0.0125 0.011 0.0075"/>
+                  </body>
+                </body>
               </body>
             </body>
-          </body>
-        </body>
-        <body name="index_proximal" pos="0 0.03 -0.097">
-          <joint name="index_ABD" axis="1 0 0" range="0 0.345"/>
-          <joint name="index_MCP" class="flex" range="-0.785 1.57"/>
-          <geom name="index_proximal" type="capsule" fromto="0 0 0 0 0 -0.045" size="0.0095"/>
-          <site name="S_index_proximal" pos="0.005 0 -0.0225" size="0.0065 0.0105 0.0225"/>
-          <body name="index_medial" pos="0 0 -0.045">
-            <joint name="index_PIP" class="flex" range="0 1.72"/>
-            <geom name="index_medial" type="capsule" fromto="0 0 0 0 0 -0.025" size="0.009"/>
-            <site name="S_index_medial" pos="0.005 0 -0.0125" size="0.0065 0.0100 0.0125"/>
-            <body name="index_distal" pos="0 0 -0.025">
-              <joint name="index_DIP" class="flex" range="0 1.38"/>
-              <geom name="index_distal" type="capsule" fromto="0 0 0 0 0 -0.02" size="0.0085"/>
-              <site name="S_index_distal" pos="0.004 0 -0.0152" size="0.0075 0.0100 0.0152"/>
+
+            <!-- Fingers: base (X0, the ABD joint) 41-45 mm below the palm origin's line,
+                 MCP 18 mm further; phalanges 43.5 / 24.5 / 22.5 mm (little 33 / 17.5 / 18). -->
+            <body name="index0" pos="-0.001 0.0357 -0.0658">
+              <joint name="index_ABD" axis="1 0 0" range="0 0.345"/>
+              <geom name="index0" type="capsule" fromto="0 0 0 0 0 -0.018" size="0.0095"/>
+              <body name="index_proximal" pos="0 0 -0.018">
+                <joint name="index_MCP" class="flex" range="-0.785 1.57"/>
+                <geom name="index_proximal" type="capsule" fromto="0 0 0 0 0 -0.0435" size="0.0095"/>
+                <geom name="index_proximal_pad" class="pad" type="capsule" fromto="0.004 0 -0.005 0.004 0 -0.039" size="0.008"/>
+                <site name="S_index_proximal" pos="0.0075 0 -0.02175" size="0.0075 0.0105 0.02175"/>
+                <body name="index_medial" pos="0 0 -0.0435">
+                  <joint name="index_PIP" class="flex" range="0 1.72"/>
+                  <geom name="index_medial" type="capsule" fromto="0 0 0 0 0 -0.0245" size="0.009"/>
+                  <geom name="index_medial_pad" class="pad" type="capsule" fromto="0.004 0 -0.004 0.004 0 -0.021" size="0.0075"/>
+                  <site name="S_index_medial" pos="0.0075 0 -0.01225" size="0.0075 0.0100 0.01225"/>
+                  <body name="index_distal" pos="0 0 -0.0245">
+                    <joint name="index_DIP" class="flex" range="0 1.38"/>
+                    <geom name="index_distal" type="capsule" fromto="0 0 0 0 0 -0.014" size="0.0085"/>
+                    <geom name="index_distal_pad" class="pad" type="capsule" fromto="0.003 0 -0.003 0.003 0 -0.0155" size="0.0075"/>
+                    <site name="S_index_distal" pos="0.0055 0 -0.0125" size="0.0075 0.0100 0.0125"/>
+                  </body>
+                </body>
+              </body>
             </body>
-          </body>
-        </body>
-        <body name="middle_proximal" pos="0 0.01 -0.097">
-          <joint name="middle_MCP" class="flex" range="-0.785 1.57"/>
-          <geom name="middle_proximal" type="capsule" fromto="0 0 0 0 0 -0.048" size="0.0095"/>
-          <site name="S_middle_proximal" pos="0.005 0 -0.0240" size="0.0065 0.0105 0.0240"/>
-          <body name="middle_medial" pos="0 0 -0.048">
-            <joint name="middle_PIP" class="flex" range="0 1.73"/>
-            <geom name="middle_medial" type="capsule" fromto="0 0 0 0 0 -0.028" size="0.009"/>
-            <site name="S_middle_medial" pos="0.005 0 -0.0140" size="0.0065 0.0100 0.0140"/>
-            <body name="middle_distal" pos="0 0 -0.028">
-              <joint name="middle_DIP" class="flex" range="0 1.38"/>
-              <geom name="middle_distal" type="capsule" fromto="0 0 0 0 0 -0.021" size="0.0085"/>
-              <site name="S_middle_distal" pos="0.004 0 -0.0158" size="0.0075 0.0100 0.0158"/>
+            <body name="middle0" pos="-0.0054 0.013 -0.0779">
+              <geom name="middle0" type="capsule" fromto="0 0 0 0 0 -0.018" size="0.0095"/>
+              <body name="middle_proximal" pos="0 0 -0.018">
+                <joint name="middle_MCP" class="flex" range="-0.785 1.57"/>
+                <geom name="middle_proximal" type="capsule" fromto="0 0 0 0 0 -0.0435" size="0.0095"/>
+                <geom name="middle_proximal_pad" class="pad" type="capsule" fromto="0.004 0 -0.005 0.004 0 -0.039" size="0.008"/>
+                <site name="S_middle_proximal" pos="0.0075 0 -0.02175" size="0.0075 0.0105 0.02175"/>
+                <body name="middle_medial" pos="0 0 -0.0435">
+                  <joint name="middle_PIP" class="flex" range="0 1.73"/>
+                  <geom name="middle_medial" type="capsule" fromto="0 0 0 0 0 -0.0245" size="0.009"/>
+                  <geom name="middle_medial_pad" class="pad" type="capsule" fromto="0.004 0 -0.004 0.004 0 -0.021" size="0.0075"/>
+                  <site name="S_middle_medial" pos="0.0075 0 -0.01225" size="0.0075 0.0100 0.01225"/>
+                  <body name="middle_distal" pos="0 0 -0.0245">
+                    <joint name="middle_DIP" class="flex" range="0 1.38"/>
+                    <geom name="middle_distal" type="capsule" fromto="0 0 0 0 0 -0.014" size="0.0085"/>
+                    <geom name="middle_distal_pad" class="pad" type="capsule" fromto="0.003 0 -0.003 0.003 0 -0.0155" size="0.0075"/>
+                    <site name="S_middle_distal" pos="0.0055 0 -0.0125" size="0.0075 0.0100 0.0125"/>
+                  </body>
+                </body>
+              </body>
             </body>
-          </body>
-        </body>
-        <body name="ring_proximal" pos="0 -0.01 -0.097">
-          <joint name="ring_ABD" axis="-1 0 0" range="0 0.345"/>
-          <joint name="ring_MCP" class="flex" range="-0.785 1.57"/>
-          <geom name="ring_proximal" type="capsule" fromto="0 0 0 0 0 -0.045" size="0.009"/>
-          <site name="S_ring_proximal" pos="0.005 0 -0.0225" size="0.0065 0.0100 0.0225"/>
-          <body name="ring_medial" pos="0 0 -0.045">
-            <joint name="ring_PIP" class="flex" range="0 1.72"/>
-            <geom name="ring_medial" type="capsule" fromto="0 0 0 0 0 -0.026" size="0.0085"/>
-            <site name="S_ring_medial" pos="0.005 0 -0.0130" size="0.0065 0.0095 0.0130"/>
-            <body name="ring_distal" pos="0 0 -0.026">
-              <joint name="ring_DIP" class="flex" range="0 1.38"/>
-              <geom name="ring_distal" type="capsule" fromto="0 0 0 0 0 -0.02" size="0.008"/>
-              <site name="S_ring_distal" pos="0.004 0 -0.0150" size="0.0075 0.0095 0.0150"/>
+            <body name="ring0" pos="-0.0015 -0.0097 -0.0667">
+              <joint name="ring_ABD" axis="-1 0 0" range="0 0.345"/>
+              <geom name="ring0" type="capsule" fromto="0 0 0 0 0 -0.018" size="0.009"/>
+              <body name="ring_proximal" pos="0 0 -0.018">
+                <joint name="ring_MCP" class="flex" range="-0.785 1.57"/>
+                <geom name="ring_proximal" type="capsule" fromto="0 0 0 0 0 -0.0435" size="0.009"/>
+                <geom name="ring_proximal_pad" class="pad" type="capsule" fromto="0.004 0 -0.005 0.004 0 -0.039" size="0.0075"/>
+                <site name="S_ring_proximal" pos="0.0075 0 -0.02175" size="0.0075 0.0100 0.02175"/>
+                <body name="ring_medial" pos="0 0 -0.0435">
+                  <joint name="ring_PIP" class="flex" range="0 1.72"/>
+                  <geom name="ring_medial" type="capsule" fromto="0 0 0 0 0 -0.0245" size="0.0085"/>
+                  <geom name="ring_medial_pad" class="pad" type="capsule" fromto="0.004 0 -0.004 0.004 0 -0.021" size="0.007"/>
+                  <site name="S_ring_medial" pos="0.0075 0 -0.01225" size="0.0075 0.0095 0.01225"/>
+                  <body name="ring_distal" pos="0 0 -0.0245">
+                    <joint name="ring_DIP" class="flex" range="0 1.38"/>
+                    <geom name="ring_distal" type="capsule" fromto="0 0 0 0 0 -0.014" size="0.008"/>
+                    <geom name="ring_distal_pad" class="pad" type="capsule" fromto="0.003 0 -0.003 0.003 0 -0.015" size="0.007"/>
+                    <site name="S_ring_distal" pos="0.0055 0 -0.012" size="0.0075 0.0095 0.012"/>
+                  </body>
+                </body>
+              </body>
             </body>
-          </body>
-        </body>
-        <body name="pinky_proximal" pos="0 -0.029 -0.097">
-          <joint name="pinky_ABD" axis="-1 0 0" range="0 0.345"/>
-          <joint name="pinky_MCP" class="flex" range="-0.785 1.57"/>
-          <geom name="pinky_proximal" type="capsule" fromto="0 0 0 0 0 -0.036" size="0.008"/>
-          <site name="S_pinky_proximal" pos="0.005 0 -0.0180" size="0.0065 0.0090 0.0180"/>
-          <body name="pinky_medial" pos="0 0 -0.036">
-            <joint name="pinky_PIP" class="flex" range="0 1.72"/>
-            <geom name="pinky_medial" type="capsule" fromto="0 0 0 0 0 -0.02" size="0.0075"/>
-            <site name="S_pinky_medial" pos="0.005 0 -0.0100" size="0.0065 0.0085 0.0100"/>
-            <body name="pinky_distal" pos="0 0 -0.02">
-              <joint name="pinky_DIP" class="flex" range="0 1.38"/>
-              <geom name="pinky_distal" type="capsule" fromto="0 0 0 0 0 -0.018" size="0.007"/>
-              <site name="S_pinky_distal" pos="0.004 0 -0.0135" size="0.0075 0.0085 0.0135"/>
+            <body name="pinky0" pos="0.0056 -0.0304 -0.0554">
+              <joint name="pinky_ABD" axis="-1 0 0" range="0 0.345"/>
+              <geom name="pinky0" type="capsule" fromto="0 0 0 0 0 -0.0179" size="0.0085"/>
+              <body name="pinky_proximal" pos="0 0 -0.0179">
+                <joint name="pinky_MCP" class="flex" range="-0.785 1.57"/>
+                <geom name="pinky_proximal" type="capsule" fromto="0 0 0 0 0 -0.033" size="0.008"/>
+                <geom name="pinky_proximal_pad" class="pad" type="capsule" fromto="0.0035 0 -0.004 0.0035 0 -0.029" size="0.0065"/>
+                <site name="S_pinky_proximal" pos="0.007 0 -0.0165" size="0.007 0.0090 0.0165"/>
+                <body name="pinky_medial" pos="0 0 -0.033">
+                  <joint name="pinky_PIP" class="flex" range="0 1.72"/>
+                  <geom name="pinky_medial" type="capsule" fromto="0 0 0 0 0 -0.0175" size="0.0075"/>
+                  <geom name="pinky_medial_pad" class="pad" type="capsule" fromto="0.0035 0 -0.004 0.0035 0 -0.0145" size="0.006"/>
+                  <site name="S_pinky_medial" pos="0.007 0 -0.00875" size="0.007 0.0085 0.00875"/>
+                  <body name="pinky_distal" pos="0 0 -0.0175">
+                    <joint name="pinky_DIP" class="flex" range="0 1.38"/>
+                    <geom name="pinky_distal" type="capsule" fromto="0 0 0 0 0 -0.011" size="0.007"/>
+                    <geom name="pinky_distal_pad" class="pad" type="capsule" fromto="0.003 0 -0.003 0.003 0 -0.012" size="0.006"/>
+                    <site name="S_pinky_distal" pos="0.005 0 -0.0105" size="0.007 0.0085 0.0105"/>
+                  </body>
+                </body>
+              </body>
             </body>
           </body>
         </body>
@@ -137,7 +185,6 @@
       <geom name="object" contype="1" conaffinity="3" type="box" size="0.025 0.025 0.025" density="300" rgba="0.2 0.5 0.9 1" friction="1 0.02 0.0002"/>
     </body>
   </worldbody>
-
   <equality>
     <joint joint1="index_PIP" joint2="index_MCP" polycoef="0 1 0 0 0"/>
     <joint joint1="index_DIP" joint2="index_PIP" polycoef="0 1.14 0 0 0"/>
@@ -153,7 +200,7 @@
   <actuator>
     <position name="A_arm_x" joint="arm_x" kp="400" ctrlrange="-0.2 0.2"/>
     <position name="A_arm_y" joint="arm_y" kp="400" ctrlrange="-0.2 0.2"/>
-    <position name="A_arm_z" joint="arm_z" kp="400" ctrlrange="0.05 0.5"/>
+    <position name="A_arm_z" joint="arm_z" kp="2000" ctrlrange="0.05 0.5"/>
     <position name="A_wrist_PRO" joint="wrist_PRO" ctrlrange="-1.57 1.57"/>
     <position name="A_wrist_UDEV" joint="wrist_UDEV" ctrlrange="-0.26 0.79"/>
     <position name="A_wrist_FLEX" joint="wrist_FLEX" ctrlrange="-1 1"/>

@@ -1,0 +1,157 @@
+//! The scripted survey (issue 10): on the MPL, every default shape x every start height of
+//! the study's range x (thumb + index, thumb + index + middle) is lifted above the goal by
+//! the env's own discrete actions through `GraspEnv::step` and the task's own reward
+//! (success flag): descend with `A_arm_z:-`, close with `+` ops, lift with `A_arm_z:+`.
+//! A cell may need its own grasp height, close order or closing steps: each cell searches
+//! a small list of settings and the test prints which one lifted (docs/results.md quotes
+//! the grid):
+//!     cargo test --release --test survey -- --nocapture
+mod common;
+use common::{env, three_distal};
+use curriculum::env::task::{ObjectChoice, ObjectSpec, RewardKind, Shape, ValueOrRange};
+use curriculum::env::{Env, GraspEnv, Task};
+
+const HEIGHTS: [f64; 5] = [0.10, 0.15, 0.20, 0.25, 0.30];
+const SHAPES: [Shape; 4] = [Shape::Sphere, Shape::Cube, Shape::Ellipsoid, Shape::Cuboid];
+/// Lift steps allowed after closing before a setting counts as failed (0.01 m a step:
+/// 80 steps raise the arm 0.8 m target, far past the goal).
+const LIFT_STEPS: usize = 80;
+
+/// One scripted attempt: descend to `grasp_height` (arm_z target), close, lift.
+#[derive(Debug, Clone, Copy)]
+struct Setting {
+    grasp_height: f64,
+    close: &'static [&'static str],
+    close_steps: usize,
+}
+
+impl Setting {
+    fn label(&self) -> String {
+        let close: Vec<&str> = self
+            .close
+            .iter()
+            .map(|c| c.trim_start_matches("A_").trim_end_matches(":+"))
+            .collect();
+        format!(
+            "grasp {:.2} close {}x[{}]",
+            self.grasp_height,
+            self.close_steps,
+            close.join(",")
+        )
+    }
+}
+
+/// Runs one episode of the setting; returns (success, object z, distal touch at the end).
+fn attempt(e: &mut GraspEnv, start: f64, s: &Setting) -> (bool, f64, Vec<f64>) {
+    let l = e.layout().clone();
+    let down = l.output_index("A_arm_z:-").expect("arm output");
+    let up = l.output_index("A_arm_z:+").expect("arm output");
+    let close: Vec<usize> = s
+        .close
+        .iter()
+        .map(|n| l.output_index(n).expect("output exists"))
+        .collect();
+    let descend = ((start - s.grasp_height) / 0.01).round().max(0.0) as usize;
+    let mut obs = vec![0.0; l.n_inputs()];
+    e.reset(&mut obs).expect("reset");
+    let total = descend + s.close_steps + LIFT_STEPS;
+    for t in 0..total {
+        let a = if t < descend {
+            down
+        } else if t < descend + s.close_steps {
+            close[(t - descend) % close.len()]
+        } else {
+            up
+        };
+        let o = e.step(&[a], &mut obs).expect("step");
+        if o.done() {
+            return (o.success, e.object_pos()[2], three_distal(e));
+        }
+    }
+    (false, e.object_pos()[2], three_distal(e))
+}
+
+fn task(shape: Shape, start: f64, reward: RewardKind) -> Task {
+    Task {
+        object: ObjectChoice::One(ObjectSpec::Shape(shape)),
+        start_height: ValueOrRange::Value(start),
+        goal_height: 0.25,
+        steps: 500,
+        reward,
+        ..Task::default()
+    }
+}
+
+const TWO: [&str; 2] = ["thumb", "index"];
+const THREE: [&str; 3] = ["thumb", "index", "middle"];
+
+fn settings(three: bool) -> Vec<Setting> {
+    let close: &[&[&str]] = if three {
+        &[
+            &["A_index_MCP:+", "A_middle_MCP:+", "A_thumb_MCP:+", "A_thumb_PIP:+"],
+            &["A_thumb_MCP:+", "A_index_MCP:+", "A_middle_MCP:+", "A_thumb_PIP:+"],
+        ]
+    } else {
+        &[
+            &["A_index_MCP:+", "A_thumb_MCP:+", "A_thumb_PIP:+"],
+            &["A_thumb_MCP:+", "A_index_MCP:+", "A_thumb_PIP:+"],
+        ]
+    };
+    let mut v = Vec::new();
+    for &close in close {
+        for grasp_height in [0.10, 0.09, 0.11] {
+            for close_steps in [30, 45] {
+                v.push(Setting {
+                    grasp_height,
+                    close,
+                    close_steps,
+                });
+            }
+        }
+    }
+    v
+}
+
+/// The first setting that lifts the cell, if any (with the last failure's object z).
+fn search(shape: Shape, start: f64, fingers: &[&str], reward: RewardKind) -> Result<Setting, String> {
+    let t = task(shape, start, reward);
+    let mut e = env("mpl", fingers, &t, 7);
+    let mut last = String::new();
+    for s in settings(fingers.len() == 3) {
+        let (ok, z, distal) = attempt(&mut e, start, &s);
+        if ok {
+            return Ok(s);
+        }
+        last = format!("last: {} -> object z {z:.3}, distal {distal:.1?}", s.label());
+    }
+    Err(last)
+}
+
+#[test]
+fn scripted_pinch_lifts_every_shape_from_every_start_height() {
+    let mut failures = Vec::new();
+    println!("| shape | start | thumb+index (lift) | thumb+index+middle (lift) | thumb+index+middle (all_distal_touch) |");
+    println!("|---|---|---|---|---|");
+    for shape in SHAPES {
+        for start in HEIGHTS {
+            let mut cells = Vec::new();
+            for (fingers, reward, required) in [
+                (&TWO[..], RewardKind::LiftDelta, true),
+                (&THREE[..], RewardKind::LiftDelta, true),
+                (&THREE[..], RewardKind::AllDistalTouch, false),
+            ] {
+                match search(shape, start, fingers, reward) {
+                    Ok(s) => cells.push(s.label()),
+                    Err(why) => {
+                        cells.push(format!("FAILED ({why})"));
+                        if required {
+                            failures.push(format!("{} {start} {fingers:?}", shape.name()));
+                        }
+                    }
+                }
+            }
+            println!("| {} | {start:.2} | {} |", shape.name(), cells.join(" | "));
+        }
+    }
+    assert!(failures.is_empty(), "cells not lifted: {failures:?}");
+}
