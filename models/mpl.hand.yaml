@@ -14,7 +14,7 @@ other_touch: [S_palm_thumb, S_palm_pinky, S_palm_side, S_palm_back]
 # the study pre-bent thumb and index near the object and flexed the wrist.
 preshape:
   wrist_FLEX: -0.8
-  thumb_ABD: 1.4
+  thumb_ABD: 1.57
   thumb_MCP: 0.0
   thumb_PIP: 0.0
   thumb_DIP: 0.0

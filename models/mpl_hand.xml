@@ -63,7 +63,7 @@
             <site name="S_palm_back" pos="-0.016 0.002 -0.038" size="0.006 0.044 0.034"/>
 
             <!-- Thumb: base (thumb0) 20.7 mm below the wrist axis, on the index side. -->
-            <body name="thumb0" pos="0.0101 0.0342 -0.0207" xyaxes="0 0.96 -0.28 -0.8244 0.1585 0.5433">
+            <body name="thumb0" pos="0.0101 0.0342 -0.0207" xyaxes="0 1 0 -0.8134 0 0.5817">
               <joint name="thumb_ABD" axis="0 0 -1" range="0 2.07"/>
               <geom name="thumb0" type="capsule" fromto="0 0 0 0.0209 0 0" size="0.011"/>
               <body name="thumb_proximal" pos="0.0209 0 0">

@@ -100,7 +100,7 @@ fn settings(three: bool) -> Vec<Setting> {
     let mut v = Vec::new();
     for &close in close {
         for grasp_height in [0.10, 0.09, 0.11] {
-            for close_steps in [30, 45] {
+            for close_steps in [30, 20, 45] {
                 v.push(Setting {
                     grasp_height,
                     close,
