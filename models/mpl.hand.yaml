@@ -33,9 +33,11 @@ object_sizes:
   cuboid: [0.02, 0.03, 0.025]
   cylinder: [0.024, 0.03]
 object_density: 300
-# The scripted lift `curriculum env check mpl` runs (and the tests): close, then lift.
+# The scripted lift `curriculum env check mpl` runs (and the tests): from the E8 start
+# (0.17) descend 7 arm steps (fingertips beside the object at arm_z 0.10), close, lift.
 check:
   fingers: [thumb, index]
+  descend_steps: 7
   close: [A_index_MCP, A_thumb_MCP, A_thumb_PIP]
   close_steps: 30
   task: {object: cube, start_height: 0.17, goal_height: 0.25, steps: 500}

@@ -77,14 +77,18 @@ pub struct HandSpec {
     pub fingers: indexmap_lite::OrderedMap<Finger>,
 }
 
-/// `curriculum env check`'s scripted lift: with `fingers` enabled on `task`, step the
-/// `+` op of each `close` actuator in turn for `close_steps` steps, then raise the arm.
+/// `curriculum env check`'s scripted lift: with `fingers` enabled on `task`, step the arm's
+/// `-` op for `descend_steps` steps, then the `+` op of each `close` actuator in turn for
+/// `close_steps` steps, then raise the arm.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ScriptedCheck {
     pub fingers: Vec<String>,
     pub close: Vec<String>,
     pub close_steps: usize,
+    /// Arm `-` steps before closing (0: close where the episode starts).
+    #[serde(default)]
+    pub descend_steps: usize,
     #[serde(default)]
     pub task: crate::env::Task,
 }

@@ -133,8 +133,9 @@ fn scripted_gripper_lifts_the_sphere() {
 #[test]
 fn scripted_mpl_thumb_index_lifts_the_cube() {
     let mut env = env("mpl", &["thumb", "index"], &Task::default(), 7);
-    let o = close_then_lift(
+    let (o, _) = descend_close_lift_rewarded(
         &mut env,
+        MPL_DESCEND_FROM_E8,
         &["A_index_MCP:+", "A_thumb_MCP:+", "A_thumb_PIP:+"],
         30,
     );

@@ -4,7 +4,8 @@
 //! (success flag): descend with `A_arm_z:-`, close with `+` ops, lift with `A_arm_z:+`.
 //! A cell may need its own grasp height, close order or closing steps: each cell searches
 //! a small list of settings and the test prints which one lifted (docs/results.md quotes
-//! the grid):
+//! the grid). The three-finger cells must also lift under `all_distal_touch` (all three
+//! fingertips touching when the object passes the goal):
 //!     cargo test --release --test survey -- --nocapture
 mod common;
 use common::{env, three_distal};
@@ -88,8 +89,18 @@ const THREE: [&str; 3] = ["thumb", "index", "middle"];
 fn settings(three: bool) -> Vec<Setting> {
     let close: &[&[&str]] = if three {
         &[
-            &["A_index_MCP:+", "A_middle_MCP:+", "A_thumb_MCP:+", "A_thumb_PIP:+"],
-            &["A_thumb_MCP:+", "A_index_MCP:+", "A_middle_MCP:+", "A_thumb_PIP:+"],
+            &[
+                "A_index_MCP:+",
+                "A_middle_MCP:+",
+                "A_thumb_MCP:+",
+                "A_thumb_PIP:+",
+            ],
+            &[
+                "A_thumb_MCP:+",
+                "A_index_MCP:+",
+                "A_middle_MCP:+",
+                "A_thumb_PIP:+",
+            ],
         ]
     } else {
         &[
@@ -113,7 +124,12 @@ fn settings(three: bool) -> Vec<Setting> {
 }
 
 /// The first setting that lifts the cell, if any (with the last failure's object z).
-fn search(shape: Shape, start: f64, fingers: &[&str], reward: RewardKind) -> Result<Setting, String> {
+fn search(
+    shape: Shape,
+    start: f64,
+    fingers: &[&str],
+    reward: RewardKind,
+) -> Result<Setting, String> {
     let t = task(shape, start, reward);
     let mut e = env("mpl", fingers, &t, 7);
     let mut last = String::new();
@@ -122,7 +138,10 @@ fn search(shape: Shape, start: f64, fingers: &[&str], reward: RewardKind) -> Res
         if ok {
             return Ok(s);
         }
-        last = format!("last: {} -> object z {z:.3}, distal {distal:.1?}", s.label());
+        last = format!(
+            "last: {} -> object z {z:.3}, distal {distal:.1?}",
+            s.label()
+        );
     }
     Err(last)
 }
@@ -138,7 +157,7 @@ fn scripted_pinch_lifts_every_shape_from_every_start_height() {
             for (fingers, reward, required) in [
                 (&TWO[..], RewardKind::LiftDelta, true),
                 (&THREE[..], RewardKind::LiftDelta, true),
-                (&THREE[..], RewardKind::AllDistalTouch, false),
+                (&THREE[..], RewardKind::AllDistalTouch, true),
             ] {
                 match search(shape, start, fingers, reward) {
                     Ok(s) => cells.push(s.label()),

@@ -1,63 +1,9 @@
 //! Surveys, not checks (ignored by default): docs/results.md quotes their output.
+//! (The scripted lift per shape and start height is a normal test now: tests/survey.rs.)
 //!     cargo test --release --test surveys -- --ignored --nocapture
 mod common;
-use common::{close_then_lift, env, three_distal};
-use curriculum::env::task::{ObjectChoice, ObjectSpec, Shape};
+use common::{env, three_distal};
 use curriculum::env::Task;
-
-#[test]
-#[ignore]
-fn survey_scripted_lifts_per_shape() {
-    let setups: [(&[&str], &[&str]); 3] = [
-        (
-            &["thumb", "index"],
-            &["A_index_MCP:+", "A_thumb_MCP:+", "A_thumb_PIP:+"],
-        ),
-        (
-            &["thumb", "index", "middle"],
-            &[
-                "A_index_MCP:+",
-                "A_thumb_MCP:+",
-                "A_thumb_PIP:+",
-                "A_middle_MCP:+",
-            ],
-        ),
-        (
-            &["thumb", "index", "middle"],
-            &[
-                "A_index_MCP:+",
-                "A_thumb_MCP:+",
-                "A_middle_MCP:+",
-                "A_thumb_DIP:+",
-            ],
-        ),
-    ];
-    for shape in [Shape::Cube, Shape::Cuboid, Shape::Sphere, Shape::Ellipsoid] {
-        for (fingers, close) in setups {
-            let mut row = Vec::new();
-            for close_steps in [20, 30, 45, 60, 90] {
-                let task = Task {
-                    object: ObjectChoice::One(ObjectSpec::Shape(shape)),
-                    ..Task::default()
-                };
-                let mut e = env("mpl", fingers, &task, 7);
-                let o = close_then_lift(&mut e, close, close_steps);
-                row.push(format!(
-                    "{close_steps}: {} (z {:.3})",
-                    if o.success { "lifted" } else { "failed" },
-                    e.object_pos()[2]
-                ));
-            }
-            println!(
-                "{:<9} {} fingers, close {:?}: {}",
-                shape.name(),
-                fingers.len(),
-                close,
-                row.join(", ")
-            );
-        }
-    }
-}
 
 /// A survey (ignored by default): the shipped single-mode E8 net, grafted with the middle
 /// finger (`copy`), acts greedily except that `A_middle_MCP:+` is forced at the listed

@@ -2,15 +2,16 @@
 //! controller lifts with all three fingertips touching), the `all_distal_touch` reward
 //! refuses a two-finger lift, and `touch_shaping` adds exactly its potential difference.
 mod common;
-use common::{close_then_lift_rewarded, env, three_distal as distal};
+use common::{descend_close_lift_rewarded, env, three_distal as distal, MPL_DESCEND_FROM_E8};
 use curriculum::env::task::RewardKind;
 use curriculum::env::{Env, GraspEnv, Task};
 
 const THREE: [&str; 3] = ["thumb", "index", "middle"];
 
-/// Close, then lift; returns (success, total reward).
+/// From the E8 start, descend beside the object, close, then lift; returns (success,
+/// total reward).
 fn run(e: &mut GraspEnv, close: &[&str], close_steps: usize) -> (bool, f64) {
-    let (o, total) = close_then_lift_rewarded(e, close, close_steps);
+    let (o, total) = descend_close_lift_rewarded(e, MPL_DESCEND_FROM_E8, close, close_steps);
     (o.success, total)
 }
 

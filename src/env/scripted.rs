@@ -4,10 +4,12 @@ use crate::hand::Hand;
 use crate::mujoco::Model;
 use std::sync::Arc;
 
-/// Step the `+` op of each actuator in `close` in turn for `close_steps` steps, then the
-/// arm's `+` until the episode ends. Returns the last outcome and the steps taken.
+/// Step the arm's `-` op for `descend_steps` steps, then the `+` op of each actuator in
+/// `close` in turn for `close_steps` steps, then the arm's `+` until the episode ends.
+/// Returns the last outcome and the steps taken.
 pub fn close_then_lift(
     env: &mut GraspEnv,
+    descend_steps: usize,
     close: &[String],
     close_steps: usize,
 ) -> Result<(StepOutcome, usize), EnvError> {
@@ -20,16 +22,17 @@ pub fn close_then_lift(
         .iter()
         .map(|a| find(format!("{a}:+")))
         .collect::<Result<_, _>>()?;
-    let up = find(format!(
-        "{}:+",
-        l.actuators().last().cloned().unwrap_or_default()
-    ))?;
+    let arm = l.actuators().last().cloned().unwrap_or_default();
+    let up = find(format!("{arm}:+"))?;
+    let down = find(format!("{arm}:-"))?;
     let mut obs = vec![0.0; l.n_inputs()];
     env.reset(&mut obs)?;
     let mut t = 0;
     loop {
-        let a = if t < close_steps && !close.is_empty() {
-            close[t % close.len()]
+        let a = if t < descend_steps {
+            down
+        } else if t < descend_steps + close_steps && !close.is_empty() {
+            close[(t - descend_steps) % close.len()]
         } else {
             up
         };
@@ -57,7 +60,7 @@ pub fn hand_check_with(
 ) -> Result<(GraspEnv, StepOutcome, usize), super::grasp::BuildError> {
     let c = &hand.spec.check;
     let mut env = GraspEnv::new(hand, model, &c.fingers, &c.task, seed)?;
-    let (o, t) = close_then_lift(&mut env, &c.close, c.close_steps)
+    let (o, t) = close_then_lift(&mut env, c.descend_steps, &c.close, c.close_steps)
         .map_err(|e| super::grasp::BuildError::Task(e.to_string()))?;
     Ok((env, o, t))
 }

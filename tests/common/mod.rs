@@ -46,18 +46,36 @@ pub fn close_then_lift_rewarded(
     close: &[&str],
     close_steps: usize,
 ) -> (StepOutcome, f64) {
+    descend_close_lift_rewarded(env, 0, close, close_steps)
+}
+
+/// The MPL's scripted grasp from the E8 start (0.17): 7 arm `-` steps bring the
+/// preshaped fingertips beside the object (arm_z 0.10), then close, then lift.
+pub const MPL_DESCEND_FROM_E8: usize = 7;
+
+/// `descend` arm `-` steps, then `close` outputs in turn for `close_steps` steps, then
+/// the arm's `+` until the episode ends. Returns the last outcome and the total reward.
+pub fn descend_close_lift_rewarded(
+    env: &mut GraspEnv,
+    descend: usize,
+    close: &[&str],
+    close_steps: usize,
+) -> (StepOutcome, f64) {
     let l = env.layout().clone();
     let close: Vec<usize> = close
         .iter()
         .map(|n| l.output_index(n).expect("output exists"))
         .collect();
     let up = l.output_index("A_arm_z:+").expect("arm output");
+    let down = l.output_index("A_arm_z:-").expect("arm output");
     let mut obs = vec![0.0; l.n_inputs()];
     env.reset(&mut obs).expect("reset");
     let (mut t, mut total) = (0, 0.0);
     loop {
-        let a = if t < close_steps {
-            close[t % close.len()]
+        let a = if t < descend {
+            down
+        } else if t < descend + close_steps {
+            close[(t - descend) % close.len()]
         } else {
             up
         };
