@@ -8,8 +8,9 @@
      thumb from the index side (+y) round to the front of the palm (+x), thumb flexion
      curls it down and back toward the fingers.
      Heights: table top at z = 0; the object rests on it at the origin, between thumb and
-     index. arm_z qpos = h puts the wrist flexion axis at z = h + 0.0855, so that at
-     h = 0.10 the preshaped fingertips are just above the table. -->
+     index. arm_z qpos = h puts the wrist rotation joint at z = h + 0.124 (the flexion
+     axis at h + 0.050), so that at h = 0.10 the preshaped fingertips (mpl.hand.yaml) are
+     just above the table beside the object (lowest, the middle tip, ~7 mm). -->
 <mujoco model="mpl_hand">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="Euler"/>
