@@ -936,7 +936,15 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             crate::env::Env::seed(e, eval_seed.wrapping_add(i as u64));
         }
         let sum = crate::agent::train::evaluate(agent, &mut eval_envs, ev.episodes, train.threads)?;
-        let g = sum.success_rate;
+        // The score: the success rate, or with `per_object` the worst object's.
+        let g = if ev.per_object {
+            sum.per_label
+                .values()
+                .map(|l| l.successes as f64 / l.episodes.max(1) as f64)
+                .fold(1.0, f64::min)
+        } else {
+            sum.success_rate
+        };
         if best.is_none_or(|(b, _)| g >= b) {
             *best = Some((g, at));
             let mut m = meta.clone();

@@ -42,6 +42,9 @@ pub struct EvalSpec {
     pub every: u64,
     #[serde(default = "default_eval_episodes")]
     pub episodes: u64,
+    /// Score an evaluation by its worst object (each shape must succeed), not the mean.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub per_object: bool,
 }
 
 fn default_eval_episodes() -> u64 {
