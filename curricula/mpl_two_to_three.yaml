@@ -6,13 +6,16 @@
 #   copy the index finger's); train the three-finger lift where rising and the goal only
 #   count while all three distal sensors touch (E14, the study peaked at 7%); then hold
 #   under shaking (E15), next to the two-finger network under the same shaking.
+# Every train stage evaluates greedily every 50 episodes, keeps its best network
+# (best.safetensors), stops once the greedy evaluation reaches its target, and hands the
+# best network to its children.
 # Why simultaneous: with `copy` the middle finger's Q-values equal the index finger's, so
 # in simultaneous mode the new finger closes whenever the index closes and the grafted
 # net already lifts with three fingertips on the cube; in single mode the argmax always
 # prefers the index's copy and the middle finger never moves (docs/results.md, E14).
 name: mpl_two_to_three
 hand: mpl
-seed: 2
+seed: 1
 defaults:
   agent:
     mode: simultaneous
@@ -30,17 +33,17 @@ defaults:
 stages:
   e8_two_finger:
     fingers: [thumb, index]
-    train: {episodes: 3000, until: {success_rate: 0.9, window: 100}, checkpoint_every: 100}
+    train: {episodes: 3000, eval: {every: 50, episodes: 20}, until: {greedy_success: 0.95}, checkpoint_every: 50}
   e9_random_height:
     from: e8_two_finger
     task: {start_height: [0.1, 0.3]}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
-    train: {episodes: 1200, until: {success_rate: 0.9, window: 100}, checkpoint_every: 100}
+    train: {episodes: 2000, eval: {every: 50, episodes: 40}, until: {greedy_success: 0.95}, checkpoint_every: 50}
   e10_shapes:
     from: e9_random_height
     task: {start_height: [0.1, 0.3], object: [cube, sphere, ellipsoid, cuboid]}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
-    train: {episodes: 1200, until: {success_rate: 0.9, window: 100}, checkpoint_every: 100}
+    train: {episodes: 2000, eval: {every: 50, episodes: 60, per_object: true}, until: {greedy_success: 0.9}, checkpoint_every: 50}
   e13_add_middle:
     graft: {from: e10_shapes, add: [middle_finger], init: copy}
   e14_three_finger:
@@ -48,14 +51,14 @@ stages:
     fingers: [thumb, index, middle]
     task: {reward: all_distal_touch}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
-    train: {episodes: 1500, until: {success_rate: 0.9, window: 100}, checkpoint_every: 100}
+    train: {episodes: 1500, eval: {every: 50, episodes: 20}, until: {greedy_success: 0.95}, checkpoint_every: 50}
   e15_three_finger_shaking:
     from: e14_three_finger
     task: {reward: all_distal_touch, shaking: {amplitude: 0.15, period: 5, above: 0.1, hold_steps: 50}}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
-    train: {episodes: 800, until: {success_rate: 0.9, window: 100}}
+    train: {episodes: 800, eval: {every: 50, episodes: 20}, until: {greedy_success: 0.9}, checkpoint_every: 50}
   e15_two_finger_shaking:
     from: e10_shapes
     task: {object: cube, shaking: {amplitude: 0.15, period: 5, above: 0.1, hold_steps: 50}}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
-    train: {episodes: 800, until: {success_rate: 0.9, window: 100}}
+    train: {episodes: 800, eval: {every: 50, episodes: 20}, until: {greedy_success: 0.9}, checkpoint_every: 50}

@@ -234,6 +234,10 @@ impl Agent {
     pub fn replay(&self) -> &Replay {
         &self.replay
     }
+    /// For restoring a saved replay memory on resume.
+    pub fn replay_mut(&mut self) -> &mut Replay {
+        &mut self.replay
+    }
     pub fn counters(&self) -> Counters {
         self.counters
     }

@@ -244,6 +244,14 @@ impl GraspEnv {
         Ok(env)
     }
 
+    /// The env's RNG (episode draws), saved with a checkpoint for an exact resume.
+    pub fn rng_state(&self) -> &ChaCha8Rng {
+        &self.rng
+    }
+    pub fn set_rng_state(&mut self, rng: ChaCha8Rng) {
+        self.rng = rng;
+    }
+
     pub fn task(&self) -> &Task {
         &self.task
     }

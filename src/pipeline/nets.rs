@@ -12,6 +12,12 @@ pub struct ResumeState {
     pub counters: Counters,
     /// The next episode to run.
     pub next_episode: u64,
+    /// The training envs' RNGs at that point (exact resume).
+    #[serde(default)]
+    pub env_rngs: Vec<rand_chacha::ChaCha8Rng>,
+    /// SHA-256 of the replay memory snapshot written with this checkpoint.
+    #[serde(default)]
+    pub replay_sha256: Option<String>,
 }
 
 /// Everything of the agent (online, target, Adam, RNG, counters) as a checkpoint.
@@ -29,9 +35,40 @@ pub fn to_checkpoint(agent: &Agent, mut meta: Metadata, next_episode: u64) -> Ch
         rng: agent.rng().clone(),
         counters: agent.counters(),
         next_episode,
+        env_rngs: Vec::new(),
+        replay_sha256: None,
     })
     .ok();
     Checkpoint { meta, tensors }
+}
+
+/// [`to_checkpoint`] plus what an exact resume needs beyond the agent: the training envs'
+/// RNGs and the hash of the replay memory snapshot saved beside it.
+pub fn to_resume_checkpoint(
+    agent: &Agent,
+    meta: Metadata,
+    next_episode: u64,
+    env_rngs: Vec<rand_chacha::ChaCha8Rng>,
+    replay_sha256: String,
+) -> Checkpoint {
+    let mut ck = to_checkpoint(agent, meta, next_episode);
+    ck.meta.resume = serde_json::to_value(ResumeState {
+        rng: agent.rng().clone(),
+        counters: agent.counters(),
+        next_episode,
+        env_rngs,
+        replay_sha256: Some(replay_sha256),
+    })
+    .ok();
+    ck
+}
+
+/// The resume state stored in a checkpoint, if any.
+pub fn resume_state(ck: &Checkpoint) -> Option<ResumeState> {
+    ck.meta
+        .resume
+        .clone()
+        .and_then(|v| serde_json::from_value::<ResumeState>(v).ok())
 }
 
 /// Rebuild an agent. `exact`: also restore Adam, RNG and counters (resume); otherwise

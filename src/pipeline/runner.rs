@@ -746,13 +746,31 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         .as_ref()
         .is_some_and(|e| e.fingerprint == p.fingerprint)
         && latest.exists();
+    let replay_path = dir.join("latest.replay");
+    let mut resumed_state: Option<nets::ResumeState> = None;
     let (mut agent, mut meta, first_episode, parent_hash) = if resume {
         let ck = Checkpoint::load_expect(&latest, &want)?;
         let first = nets::next_episode(&ck);
-        let agent = nets::agent_from(&ck, cfg.clone(), layout.clone(), s.seed, true)?;
+        let mut agent = nets::agent_from(&ck, cfg.clone(), layout.clone(), s.seed, true)?;
+        resumed_state = nets::resume_state(&ck);
+        // The replay memory saved with latest (same hash): the resume is then exact.
+        let want_hash = resumed_state.as_ref().and_then(|r| r.replay_sha256.clone());
+        let restored = match (&want_hash, std::fs::read(&replay_path)) {
+            (Some(h), Ok(bytes)) if &hex(&Sha256::digest(&bytes)) == h => agent
+                .replay_mut()
+                .restore(&bytes)
+                .map(|_| true)
+                .unwrap_or(false),
+            _ => false,
+        };
         sh.log(&format!(
-            "{}: resuming from latest.safetensors at episode {first}",
-            s.name
+            "{}: resuming from latest.safetensors at episode {first}{}",
+            s.name,
+            if restored {
+                " (replay memory restored)"
+            } else {
+                " (no matching replay memory: it starts empty, so the resume is not exact)"
+            }
         ));
         let ph = entry.and_then(|e| e.parent_checkpoint_hash);
         (agent, ck.meta, first, ph)
@@ -864,6 +882,13 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
     };
     let mut csv = CsvWriter::append(&metrics_path)?;
     let mut envs = build_envs(hand, &s.fingers, task, train.envs, s.seed, first_episode)?;
+    if let Some(r) = &resumed_state {
+        if r.env_rngs.len() == envs.len() {
+            for (e, rng) in envs.iter_mut().zip(&r.env_rngs) {
+                e.set_rng_state(rng.clone());
+            }
+        }
+    }
     // Evaluation envs: their own seeds, reset to the same seeds before every evaluation,
     // so every evaluation of the stage plays the same episodes (a fair comparison).
     let eval_seed = s.seed ^ 0x5eed_e7a1_0000_0001;
@@ -1067,20 +1092,29 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         // (several envs finish out of order) and forget the rows after it, which the
         // resumed run redoes. A stop because `until` held or the step budget ran out
         // keeps every finished episode: the stage's count is the number of rows.
-        next = if interrupted {
-            first_unfinished(&metrics_path, next)?
-        } else if summary.stopped {
+        if interrupted {
+            // Back to the chunk's start, where latest.safetensors and latest.replay were
+            // written: a resume from there replays exactly what an uninterrupted run does
+            // (at most `checkpoint_every` episodes are redone).
+            crate::metrics::truncate_csv(&metrics_path, next)?;
+            break;
+        }
+        next = if summary.stopped {
             crate::metrics::read_csv(&metrics_path)?.len() as u64
         } else {
             chunk_end
         };
-        if interrupted {
-            crate::metrics::truncate_csv(&metrics_path, next)?;
-            csv = CsvWriter::append(&metrics_path)?;
-        }
         meta.episodes = next;
         meta.success_rate = Some(rate.rate());
-        let ck = nets::to_checkpoint(&agent, meta.clone(), next);
+        // The replay memory first, then the checkpoint naming its hash: a crash between
+        // the two leaves the old checkpoint, whose hash no longer matches (inexact resume,
+        // said so), never a wrong pairing.
+        let replay_bytes = agent.replay().to_bytes();
+        let replay_hash = hex(&Sha256::digest(&replay_bytes));
+        crate::checkpoint::write_atomic(&replay_path, &replay_bytes, true)?;
+        drop(replay_bytes);
+        let env_rngs = envs.iter().map(|e| e.rng_state().clone()).collect();
+        let ck = nets::to_resume_checkpoint(&agent, meta.clone(), next, env_rngs, replay_hash);
         ck.save(&latest, true)?;
         if budget_spent {
             break;
@@ -1187,18 +1221,6 @@ fn entry_seconds(sh: &Shared, name: &str, resume: bool) -> f64 {
         .get(name)
         .map(|e| e.seconds)
         .unwrap_or(0.0)
-}
-
-/// After an early stop, the first episode index (from `from`) with no metrics row:
-/// episodes run on several envs can finish out of order, so resume from the first gap.
-fn first_unfinished(path: &Path, from: u64) -> anyhow::Result<u64> {
-    let rows = crate::metrics::read_csv(path)?;
-    let done: BTreeSet<u64> = rows.iter().map(|r| r.metrics.episode).collect();
-    let mut e = from;
-    while done.contains(&e) {
-        e += 1;
-    }
-    Ok(e)
 }
 
 /// Describe the loader's graft for a stage, if any (for `dag` and `--dry-run`).

@@ -4,6 +4,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 pub mod prioritized;
+pub mod snapshot;
 pub mod sum_tree;
 pub mod uniform;
 
@@ -66,7 +67,7 @@ pub struct Transition<'a> {
 }
 
 /// A sampled minibatch, row-major; reused between samples to avoid allocation.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Batch {
     pub indices: Vec<usize>,
     pub obs: Vec<f32>,
@@ -94,16 +95,16 @@ impl Batch {
 /// `2·slots` (u16 actions).
 #[derive(Debug, Clone)]
 pub struct Storage {
-    capacity: usize,
-    n_in: usize,
-    slots: usize,
-    obs: Vec<f32>,
-    next_obs: Vec<f32>,
-    reward: Vec<f32>,
-    terminated: Vec<u8>,
-    actions: Vec<u16>,
-    len: usize,
-    next: usize,
+    pub(crate) capacity: usize,
+    pub(crate) n_in: usize,
+    pub(crate) slots: usize,
+    pub(crate) obs: Vec<f32>,
+    pub(crate) next_obs: Vec<f32>,
+    pub(crate) reward: Vec<f32>,
+    pub(crate) terminated: Vec<u8>,
+    pub(crate) actions: Vec<u16>,
+    pub(crate) len: usize,
+    pub(crate) next: usize,
 }
 
 impl Storage {

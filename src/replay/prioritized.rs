@@ -14,12 +14,12 @@ use rand::Rng;
 
 #[derive(Debug, Clone)]
 pub struct PrioritizedReplay {
-    storage: Storage,
-    tree: SumTree,
+    pub(crate) storage: Storage,
+    pub(crate) tree: SumTree,
     alpha: f64,
     eps: f64,
     /// max p (before α) seen so far.
-    max_priority: f64,
+    pub(crate) max_priority: f64,
     idx: Vec<usize>,
 }
 

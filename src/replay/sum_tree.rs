@@ -10,8 +10,8 @@ use rand::Rng;
 #[derive(Debug, Clone)]
 pub struct SumTree {
     capacity: usize,
-    cap2: usize,
-    nodes: Vec<f64>,
+    pub(crate) cap2: usize,
+    pub(crate) nodes: Vec<f64>,
 }
 
 impl SumTree {

@@ -5,7 +5,7 @@ use rand::Rng;
 
 #[derive(Debug, Clone)]
 pub struct UniformReplay {
-    storage: Storage,
+    pub(crate) storage: Storage,
     idx: Vec<usize>,
 }
 

@@ -1,0 +1,98 @@
+//! Resume is exact (issue 11): the quickstart's settings, interrupted with SIGINT and run
+//! again, give byte for byte the metrics.csv and final network of an uninterrupted run.
+//! latest.safetensors carries the agent and the envs' RNGs, latest.replay the replay
+//! memory, and an interrupt rolls back to the last checkpoint.
+use curriculum::checkpoint::Checkpoint;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn quickstart_short() -> String {
+    let q = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("curricula/quickstart.yaml"),
+    )
+    .unwrap();
+    // The quickstart's agent and task on a short budget, checkpointing often.
+    let q = q.replace(
+        "train: {episodes: 1500, until: {success_rate: 0.95, window: 100}, checkpoint_every: 50}",
+        "train: {episodes: 120, checkpoint_every: 20, eval: {every: 40, episodes: 4}}",
+    );
+    assert!(
+        q.contains("episodes: 120"),
+        "quickstart.yaml changed shape:\n{q}"
+    );
+    q
+}
+
+fn run(file: &Path, ck: &Path) -> String {
+    let o = Command::new(env!("CARGO_BIN_EXE_curriculum"))
+        .arg("run")
+        .arg(file)
+        .arg("--checkpoints")
+        .arg(ck)
+        .output()
+        .unwrap();
+    let t = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(o.status.code(), Some(0), "{t}");
+    t
+}
+
+#[test]
+fn an_interrupted_and_resumed_run_matches_an_uninterrupted_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("quickstart.yaml");
+    std::fs::write(&file, quickstart_short()).unwrap();
+    let straight = dir.path().join("straight");
+    run(&file, &straight);
+
+    let resumed = dir.path().join("resumed");
+    let stage = resumed.join("quickstart/lift_sphere");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_curriculum"))
+        .arg("run")
+        .arg(&file)
+        .arg("--checkpoints")
+        .arg(&resumed)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Interrupt after the second checkpoint, mid-chunk.
+    let t0 = Instant::now();
+    loop {
+        let n = Checkpoint::load(&stage.join("latest.safetensors"))
+            .map(|c| c.meta.episodes)
+            .unwrap_or(0);
+        if n >= 40 {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(300), "no checkpoint");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(400));
+    Command::new("kill")
+        .arg("-INT")
+        .arg(child.id().to_string())
+        .status()
+        .unwrap();
+    let st = child.wait().unwrap();
+    assert_eq!(st.code(), Some(130), "interrupted");
+    let at = Checkpoint::load(&stage.join("latest.safetensors"))
+        .unwrap()
+        .meta
+        .episodes;
+    assert!(at >= 40 && at < 120, "interrupted at {at}");
+    let text = run(&file, &resumed);
+    assert!(text.contains("replay memory restored"), "{text}");
+
+    let a = std::fs::read_to_string(straight.join("quickstart/lift_sphere/metrics.csv")).unwrap();
+    let b = std::fs::read_to_string(stage.join("metrics.csv")).unwrap();
+    assert_eq!(a.lines().count(), 121);
+    assert_eq!(a, b, "metrics.csv differs after resume at episode {at}");
+    let fa = Checkpoint::load(&straight.join("quickstart/lift_sphere/final.safetensors")).unwrap();
+    let fb = Checkpoint::load(&stage.join("final.safetensors")).unwrap();
+    assert_eq!(fa.tensors, fb.tensors, "the final networks differ");
+}
