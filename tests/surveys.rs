@@ -72,3 +72,54 @@ fn survey_middle_presses_injected_into_the_grafted_single_mode_e8() {
         }
     }
 }
+
+/// A survey (ignored by default): how much over-closing and how wrong a grasp height each
+/// shape tolerates with the thumb + index pinch (close order index, thumb MCP, thumb PIP;
+/// descend from 0.17, then lift). A learner has to land inside these windows.
+///     cargo test --release --test surveys survey_grasp_tolerance -- --ignored --nocapture
+#[test]
+#[ignore]
+fn survey_grasp_tolerance() {
+    use curriculum::env::task::{ObjectChoice, ObjectSpec, Shape, ValueOrRange};
+    use curriculum::env::{Env, Task};
+    for shape in [Shape::Cube, Shape::Cuboid, Shape::Ellipsoid, Shape::Sphere] {
+        for grasp in [0.08, 0.09, 0.10, 0.11, 0.12, 0.13] {
+            let mut row = Vec::new();
+            for close_steps in [15, 30, 45, 60, 90, 150] {
+                let task = Task {
+                    object: ObjectChoice::One(ObjectSpec::Shape(shape)),
+                    start_height: ValueOrRange::Value(0.17),
+                    ..Task::default()
+                };
+                let mut e = env("mpl", &["thumb", "index"], &task, 7);
+                let l = e.layout().clone();
+                let down = l.output_index("A_arm_z:-").unwrap();
+                let up = l.output_index("A_arm_z:+").unwrap();
+                let close: Vec<usize> = ["A_index_MCP:+", "A_thumb_MCP:+", "A_thumb_PIP:+"]
+                    .iter()
+                    .map(|n| l.output_index(n).unwrap())
+                    .collect();
+                let descend = ((0.17 - grasp) / 0.01f64).round() as usize;
+                let mut obs = vec![0.0; l.n_inputs()];
+                e.reset(&mut obs).unwrap();
+                let mut ok = false;
+                for t in 0..500 {
+                    let a = if t < descend {
+                        down
+                    } else if t < descend + close_steps {
+                        close[(t - descend) % 3]
+                    } else {
+                        up
+                    };
+                    let o = e.step(&[a], &mut obs).unwrap();
+                    if o.done() {
+                        ok = o.success;
+                        break;
+                    }
+                }
+                row.push(format!("{close_steps}:{}", if ok { "ok" } else { "--" }));
+            }
+            println!("{:<9} grasp {grasp:.2}: {}", shape.name(), row.join(" "));
+        }
+    }
+}

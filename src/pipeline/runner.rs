@@ -949,10 +949,12 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
     let log_every = (train.episodes / 20).max(1);
     let mut last_eval_at: Option<u64> = None;
     // Greedy evaluation of the current network; a new best is written atomically.
+    let mut per_object = String::new();
     let mut evaluate = |agent: &mut crate::agent::Agent,
                         meta: &Metadata,
                         at: u64,
-                        best: &mut Option<(f64, u64)>|
+                        best: &mut Option<(f64, u64)>,
+                        last_per_object: &mut String|
      -> anyhow::Result<Option<f64>> {
         let Some(ev) = &train.eval else {
             return Ok(None);
@@ -962,6 +964,12 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         }
         let sum = crate::agent::train::evaluate(agent, &mut eval_envs, ev.episodes, train.threads)?;
         // The score: the success rate, or with `per_object` the worst object's.
+        *last_per_object = sum
+            .per_label
+            .iter()
+            .map(|(k, l)| format!("{k} {}/{}", l.successes, l.episodes))
+            .collect::<Vec<_>>()
+            .join(", ");
         let g = if ev.per_object {
             sum.per_label
                 .values()
@@ -1063,7 +1071,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             } else {
                 chunk_end
             };
-            let g = evaluate(&mut agent, &meta, at, &mut best)?;
+            let g = evaluate(&mut agent, &meta, at, &mut best, &mut per_object)?;
             last_eval_at = Some(at);
             last_greedy = g;
             if let Some(last) = chunk_rows.iter_mut().max_by_key(|r| r.metrics.episode) {
@@ -1074,11 +1082,16 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             }
             if let Some(g) = g {
                 sh.log(&format!(
-                    "{}: greedy evaluation after {at} episodes: {:.1}% (best {:.1}% at {})",
+                    "{}: greedy evaluation after {at} episodes: {:.1}% (best {:.1}% at {}){}",
                     s.name,
                     100.0 * g,
                     100.0 * best.map(|b| b.0).unwrap_or(0.0),
-                    best.map(|b| b.1).unwrap_or(0)
+                    best.map(|b| b.1).unwrap_or(0),
+                    if per_object.contains(',') {
+                        format!("  [{per_object}]")
+                    } else {
+                        String::new()
+                    }
                 ));
             }
         }
@@ -1123,7 +1136,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
     pb.finish_and_clear();
     if !interrupted && train.eval.is_some() && last_eval_at != Some(next) {
         // The policy the stage ends with is a candidate for the best too.
-        let g = evaluate(&mut agent, &meta, next, &mut best)?;
+        let g = evaluate(&mut agent, &meta, next, &mut best, &mut per_object)?;
         last_greedy = g;
         if reached_at.is_none() && greedy_met(g) {
             reached_at = Some(finished_count);

@@ -33,7 +33,7 @@ fn kind(s: &super::spec::Stage) -> String {
                 }
             }
             if let Some(ev) = &train.eval {
-                let _ = write!(k, "; eval {}/{} ep", ev.episodes, ev.every);
+                let _ = write!(k, "; eval {} ep every {}", ev.episodes, ev.every);
             }
             if let Some(n) = loader_graft_note(s) {
                 let _ = write!(k, "; {n}");
