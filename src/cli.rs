@@ -51,6 +51,40 @@ pub enum Command {
     Graft(GraftArgs),
     /// Show a checkpoint (layout, lineage, tensors) or a curriculum folder (stages).
     Inspect(InspectArgs),
+    /// Results across seeds: episodes to target, greedy success, time, with IQM and 95%
+    /// bootstrap CIs; writes an IQM learning curve with a CI band per stage.
+    Report {
+        /// A curriculum file.
+        file: PathBuf,
+        /// The seeds to report (default: the file's `seeds:`): `1-5`, `1,4,9`.
+        #[arg(long)]
+        seeds: Option<String>,
+        #[arg(long, default_value = "checkpoints")]
+        checkpoints: PathBuf,
+        /// JSON instead of Markdown.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Compare two stages over seeds: probability of improvement and IQM difference with
+    /// 95% CIs, a verdict, and an overlaid curve plot. A and B are FILE:STAGE.
+    Compare {
+        a: String,
+        b: String,
+        /// episodes (to target, lower is better), greedy (best greedy success) or final
+        /// (training success rate at the end).
+        #[arg(long, default_value = "episodes")]
+        metric: String,
+        /// Seeds for both sides (default: each file's `seeds:`).
+        #[arg(long)]
+        seeds: Option<String>,
+        #[arg(long, default_value = "checkpoints")]
+        checkpoints: PathBuf,
+        /// Where to write the overlaid curves (SVG).
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
     /// Measure speed (physics, env, agent) for docs/performance.md.
     Bench {
         /// What to measure: env, agent, e2e (training on E8) or all.
@@ -91,8 +125,12 @@ pub struct RunArgs {
     #[arg(long)]
     pub keep_going: bool,
     /// Override the curriculum's seed.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "seeds")]
     pub seed: Option<u64>,
+    /// Run every stage once per seed, under `<checkpoints>/<name>/seed-<n>/`:
+    /// `1-5`, `1,4,9` (overrides the file's `seeds:`).
+    #[arg(long)]
+    pub seeds: Option<String>,
     /// Where checkpoints are written.
     #[arg(long, default_value = "checkpoints")]
     pub checkpoints: PathBuf,

@@ -73,6 +73,62 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             Ok(0)
         }
         Command::Inspect(a) => inspect(&a),
+        Command::Report {
+            file,
+            seeds,
+            checkpoints,
+            json,
+        } => {
+            let cur = load_curriculum(&file, None)?;
+            let seeds = seeds
+                .as_deref()
+                .map(crate::pipeline::spec::parse_seeds)
+                .transpose()
+                .map_err(bad_input)?
+                .unwrap_or_default();
+            let (reports, dir) = crate::report::report(&cur, &checkpoints, &seeds)?;
+            if reports.is_empty() {
+                return Err(bad_input(format!(
+                    "{}: no stage has run yet under {}",
+                    file.display(),
+                    checkpoints.display()
+                )));
+            }
+            if json {
+                println!("{}", serde_json::to_string_pretty(&reports)?);
+            } else {
+                print!("{}", crate::report::markdown(&cur, &reports));
+                println!(
+                    "
+Per seed (episodes to target, best greedy success, wall time):
+"
+                );
+                print!("{}", crate::report::per_seed_table(&reports));
+                println!(
+                    "
+curves: {}/<stage>.svg",
+                    dir.display()
+                );
+            }
+            Ok(0)
+        }
+        Command::Compare {
+            a,
+            b,
+            metric,
+            seeds,
+            checkpoints,
+            plot,
+            json,
+        } => compare(
+            &a,
+            &b,
+            &metric,
+            seeds.as_deref(),
+            &checkpoints,
+            plot.as_deref(),
+            json,
+        ),
         Command::Bench {
             what,
             seconds,
@@ -80,6 +136,60 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             quick,
         } => bench(&what, seconds, threads, quick),
     }
+}
+
+/// `compare A B`: A and B are `FILE:STAGE`.
+fn compare(
+    a: &str,
+    b: &str,
+    metric: &str,
+    seeds: Option<&str>,
+    root: &Path,
+    plot: Option<&Path>,
+    json: bool,
+) -> anyhow::Result<i32> {
+    let metric = crate::report::Metric::parse(metric).map_err(bad_input)?;
+    let seeds = seeds
+        .map(crate::pipeline::spec::parse_seeds)
+        .transpose()
+        .map_err(bad_input)?
+        .unwrap_or_default();
+    let side = |spec: &str| -> anyhow::Result<(String, Vec<crate::report::SeedResult>)> {
+        let (file, stage) = spec.rsplit_once(':').ok_or_else(|| {
+            bad_input(format!(
+                "`{spec}`: give FILE:STAGE, e.g. curricula/x.yaml:e9"
+            ))
+        })?;
+        let cur = load_curriculum(Path::new(file), None)?;
+        if cur.stage(stage).is_none() {
+            return Err(bad_input(format!(
+                "{file}: no stage `{stage}` (stages: {})",
+                cur.stage_names()
+            )));
+        }
+        let curs = crate::report::seed_curricula(&cur, &seeds)?;
+        let r = crate::report::stage_report(&curs, root, stage)?;
+        Ok((format!("{}:{stage}", cur.name), r.seeds))
+    };
+    let (la, ra) = side(a)?;
+    let (lb, rb) = side(b)?;
+    let c = crate::report::compare(&la, &ra, &lb, &rb, metric);
+    if let Some(p) = plot {
+        crate::report::plot_bands(
+            &[
+                (la.clone(), crate::report::curve_band(&ra, 5)),
+                (lb.clone(), crate::report::curve_band(&rb, 5)),
+            ],
+            &format!("{la} vs {lb}: training success, IQM over seeds with 95% CI"),
+            p,
+        )?;
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&c)?);
+    } else {
+        print!("{}", crate::report::render_comparison(&c));
+    }
+    Ok(0)
 }
 
 /// Both paths name the same existing file.
@@ -385,8 +495,12 @@ fn load_curriculum(
 }
 
 fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
-    use crate::pipeline::runner::{run, RunOptions};
+    use crate::pipeline::runner::{run, RunOptions, RunReport};
     let cur = load_curriculum(&a.file, a.seed)?;
+    let seeds: Vec<u64> = match &a.seeds {
+        Some(spec) => crate::pipeline::spec::parse_seeds(spec).map_err(bad_input)?,
+        None => cur.seeds.clone(),
+    };
     let opts = RunOptions {
         dry_run: a.dry_run,
         force: a.force.clone(),
@@ -395,14 +509,87 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
         jobs: a.jobs,
         keep_going: a.keep_going,
         root: a.checkpoints.clone(),
+        multi: None,
     };
     println!(
-        "curriculum {} ({}), checkpoints in {}",
+        "curriculum {} ({}), checkpoints in {}{}",
         cur.name,
         a.file.display(),
-        crate::pipeline::runner::curriculum_dir(&cur, &a.checkpoints).display()
+        crate::pipeline::runner::curriculum_dir(&cur, &a.checkpoints).display(),
+        if seeds.is_empty() {
+            String::new()
+        } else {
+            format!("/seed-N for seeds {seeds:?}")
+        }
     );
-    let report = run(&cur, &opts)?;
+    // One seed: the run as it always was. Several: one run per seed (its own folder, lock
+    // and fingerprints), `--jobs` of them at a time; stages within a seed run in order.
+    let report = if seeds.is_empty() {
+        run(&cur, &opts)?
+    } else {
+        let curs = seeds
+            .iter()
+            .map(|&s| cur.for_seed(s).map_err(bad_input))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let multi = indicatif::MultiProgress::with_draw_target(
+            if std::io::IsTerminal::is_terminal(&std::io::stderr()) && !a.dry_run {
+                indicatif::ProgressDrawTarget::stderr()
+            } else {
+                indicatif::ProgressDrawTarget::hidden()
+            },
+        );
+        let per_seed = RunOptions {
+            jobs: 1,
+            multi: Some(multi),
+            ..opts.clone()
+        };
+        let jobs = if a.dry_run { 1 } else { a.jobs.max(1) };
+        let queue = std::sync::Mutex::new(curs.iter().rev().collect::<Vec<_>>());
+        let results = std::sync::Mutex::new(Vec::new());
+        std::thread::scope(|scope| {
+            for _ in 0..jobs.min(curs.len()) {
+                scope.spawn(|| loop {
+                    let Some(c) = queue.lock().expect("queue").pop() else {
+                        break;
+                    };
+                    if crate::pipeline::runner::STOP.load(std::sync::atomic::Ordering::SeqCst) {
+                        break;
+                    }
+                    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        run(c, &per_seed)
+                    }))
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("the run panicked")));
+                    results
+                        .lock()
+                        .expect("results")
+                        .push((c.seed_dir.clone().unwrap_or_default(), r));
+                });
+            }
+        });
+        let mut all = RunReport::default();
+        let mut errors = Vec::new();
+        let mut results = results.into_inner().expect("results");
+        results.sort_by(|x, y| x.0.cmp(&y.0));
+        for (dir, r) in results {
+            match r {
+                Ok(r) => {
+                    let tag = |v: Vec<String>| v.into_iter().map(|n| format!("{dir}/{n}"));
+                    all.trained.extend(tag(r.trained));
+                    all.up_to_date.extend(tag(r.up_to_date));
+                    all.until_not_met.extend(tag(r.until_not_met));
+                    all.blocked.extend(tag(r.blocked));
+                    if let Some(s) = r.interrupted {
+                        all.interrupted = Some(format!("{dir}/{s}"));
+                    }
+                }
+                Err(e) => errors.push(e.context(dir)),
+            }
+        }
+        if let Some(e) = errors.into_iter().next() {
+            return Err(e);
+        }
+        all
+    };
     if let Some(s) = &report.interrupted {
         return Err(anyhow::Error::new(Exit {
             code: 130,

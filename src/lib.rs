@@ -20,4 +20,5 @@ pub mod mujoco;
 pub mod nn;
 pub mod pipeline;
 pub mod replay;
+pub mod report;
 pub mod surgery;

@@ -56,6 +56,8 @@ pub struct RunOptions {
     pub keep_going: bool,
     /// Where curricula write: `<root>/<curriculum>/<stage>/`.
     pub root: PathBuf,
+    /// A progress display shared by concurrent runs (seeds); None: the run makes its own.
+    pub multi: Option<MultiProgress>,
 }
 
 /// Why a stage would run.
@@ -130,8 +132,12 @@ fn hand_hash(cur: &Curriculum) -> String {
     hex(&Sha256::digest([a, b].concat()))
 }
 
+/// `<root>/<name>/`, or `<root>/<name>/seed-<n>/` for one seed of a multi-seed run.
 pub fn curriculum_dir(cur: &Curriculum, root: &Path) -> PathBuf {
-    root.join(&cur.name)
+    match &cur.seed_dir {
+        Some(d) => root.join(&cur.name).join(d),
+        None => root.join(&cur.name),
+    }
 }
 
 pub fn stage_dir(cur: &Curriculum, root: &Path, stage: &str) -> PathBuf {
@@ -293,11 +299,19 @@ struct Shared<'a> {
 
 impl Shared<'_> {
     fn log(&self, msg: &str) {
+        let msg = match &self.cur.seed_dir {
+            Some(d) => format!("[{d}] {msg}"),
+            None => msg.to_string(),
+        };
         if self.tty {
-            self.multi.println(msg).ok();
+            self.multi.println(&msg).ok();
         } else {
             println!("{msg}");
         }
+    }
+    /// A stage's name as shown in progress lines (`seed-3/e8` in a multi-seed run).
+    fn tag(&self, stage: &str) -> String {
+        sh_tag(self.cur, stage)
     }
     fn record(&self, name: &str, e: Entry) -> anyhow::Result<()> {
         let mut l = self.lock.lock().expect("lock mutex");
@@ -347,7 +361,7 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
         .filter(|p| matches!(p.status, Status::WouldRun(_)))
         .collect();
     for p in &planned {
-        println!("  {:<24} {}", p.name, p.status);
+        println!("  {:<24} {}", sh_tag(cur, &p.name), p.status);
     }
     if opts.dry_run {
         return Ok(report);
@@ -370,10 +384,12 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
         opts,
         lock: Mutex::new(lock),
         lock_path,
-        multi: MultiProgress::with_draw_target(if tty {
-            indicatif::ProgressDrawTarget::stderr()
-        } else {
-            indicatif::ProgressDrawTarget::hidden()
+        multi: opts.multi.clone().unwrap_or_else(|| {
+            MultiProgress::with_draw_target(if tty {
+                indicatif::ProgressDrawTarget::stderr()
+            } else {
+                indicatif::ProgressDrawTarget::hidden()
+            })
         }),
         tty,
     };
@@ -383,7 +399,10 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
             .expect("template")
             .progress_chars("=> "),
     );
-    overall.set_prefix(cur.name.clone());
+    overall.set_prefix(match &cur.seed_dir {
+        Some(d) => format!("{} {d}", cur.name),
+        None => cur.name.clone(),
+    });
     let jobs = opts.jobs.max(1);
     let mut pending: Vec<&Planned> = to_run.clone();
     let mut finished: BTreeMap<String, Outcome> = BTreeMap::new();
@@ -482,6 +501,13 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
     Ok(report)
 }
 
+fn sh_tag(cur: &Curriculum, stage: &str) -> String {
+    match &cur.seed_dir {
+        Some(d) => format!("{d}/{stage}"),
+        None => stage.to_string(),
+    }
+}
+
 /// One `run` per curriculum folder at a time: `<dir>/.run.pid` is created exclusively and
 /// removed when the run ends. A file left by a process that no longer exists is taken over.
 struct RunGuard {
@@ -552,7 +578,7 @@ fn bar(sh: &Shared, name: &str, len: u64) -> ProgressBar {
             .expect("template")
             .progress_chars("=> "),
     );
-    b.set_prefix(name.to_string());
+    b.set_prefix(sh.tag(name));
     b
 }
 
@@ -1037,7 +1063,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
                     last_log = Instant::now();
                     println!(
                         "{}: episode {}/{}  success {:.1}%  eps {:.3}  {:.0} steps/s",
-                        s.name,
+                        sh.tag(&s.name),
                         m.episode + 1,
                         train.episodes,
                         100.0 * rate.rate(),

@@ -201,6 +201,9 @@ pub struct FileSpec {
     pub hand: String,
     #[serde(default)]
     pub seed: u64,
+    /// Run every stage once per seed, under `seed-<n>/` (`seeds: [1, 2, 3]`).
+    #[serde(default)]
+    pub seeds: Option<Vec<u64>>,
     #[serde(default)]
     pub defaults: Defaults,
     pub stages: crate::hand::indexmap_lite::OrderedMap<StageSpec>,
@@ -270,6 +273,11 @@ pub struct Curriculum {
     pub path: PathBuf,
     pub hand: Hand,
     pub seed: u64,
+    /// The file's `seeds:` list (empty when it gives one `seed:`).
+    pub seeds: Vec<u64>,
+    /// Set when this is one seed of a multi-seed run: stages live under
+    /// `<checkpoints>/<name>/seed-<n>/`.
+    pub seed_dir: Option<String>,
     /// In file order.
     pub stages: Vec<Stage>,
 }
@@ -555,6 +563,31 @@ fn parse_with_seed(
     let raw: RawFile = serde_yaml::from_str(text).map_err(|e| yaml_error(file, &e))?;
     if spec.stages.is_empty() {
         return Err(ctx.err(None, Some("stages"), "no stages"));
+    }
+    if let Some(list) = &spec.seeds {
+        let line = text
+            .lines()
+            .position(|l| l.starts_with("seeds:"))
+            .map(|i| (i + 1).to_string());
+        let bad = |m: String| SpecError {
+            file: file.to_string(),
+            line: line.clone(),
+            stage: None,
+            key: Some("seeds".into()),
+            message: m,
+        };
+        if list.is_empty() || list.len() > 1000 {
+            return Err(bad(format!("give 1 to 1000 seeds (got {})", list.len())));
+        }
+        let mut sorted = list.clone();
+        sorted.sort();
+        sorted.dedup();
+        if sorted.len() != list.len() {
+            return Err(bad("a seed is listed twice".into()));
+        }
+        if text.lines().any(|l| l.starts_with("seed:")) {
+            return Err(bad("give either `seed:` or `seeds:`, not both".into()));
+        }
     }
     if spec.name.trim().is_empty() || spec.name.contains(['/', '\\']) || spec.name.starts_with('.')
     {
@@ -947,6 +980,8 @@ fn parse_with_seed(
         path: PathBuf::from(file),
         hand,
         seed: spec.seed,
+        seeds: spec.seeds.clone().unwrap_or_default(),
+        seed_dir: None,
         stages,
     })
 }
@@ -954,6 +989,49 @@ fn parse_with_seed(
 impl StageSpec {
     fn steps_zero(&self) -> bool {
         self.train.as_ref().and_then(|t| t.steps) == Some(0)
+    }
+}
+
+/// Parse a seed list: `1-5`, `1,4,9`, or a mix (`1-3,7`).
+pub fn parse_seeds(spec: &str) -> Result<Vec<u64>, String> {
+    let mut out = Vec::new();
+    for part in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let num = |x: &str| {
+            x.trim()
+                .parse::<u64>()
+                .map_err(|_| format!("--seeds {spec}: `{x}` is not a seed (a whole number)"))
+        };
+        match part.split_once('-') {
+            Some((a, b)) => {
+                let (a, b) = (num(a)?, num(b)?);
+                if b < a || b - a >= 1000 {
+                    return Err(format!("--seeds {spec}: bad range `{part}`"));
+                }
+                out.extend(a..=b);
+            }
+            None => out.push(num(part)?),
+        }
+    }
+    if out.is_empty() || out.len() > 1000 {
+        return Err(format!("--seeds {spec}: give 1 to 1000 seeds"));
+    }
+    let mut sorted = out.clone();
+    sorted.sort();
+    sorted.dedup();
+    if sorted.len() != out.len() {
+        return Err(format!("--seeds {spec}: a seed is listed twice"));
+    }
+    Ok(out)
+}
+
+impl Curriculum {
+    /// This curriculum for one seed of a multi-seed run (stage seeds derive from it; the
+    /// stages live under `seed-<n>/`).
+    pub fn for_seed(&self, seed: u64) -> Result<Curriculum, SpecError> {
+        let mut c = load_with_seed(&self.path, Some(seed))?;
+        c.seeds = self.seeds.clone();
+        c.seed_dir = Some(format!("seed-{seed}"));
+        Ok(c)
     }
 }
 

@@ -1,0 +1,143 @@
+//! Seeds as a dimension (issue 12): `seeds:` / `--seeds` run every stage once per seed
+//! under `seed-<n>/`, `--jobs` seeds at a time; seeds differ, a seed reproduces exactly;
+//! `report` gives IQM and bootstrap CIs and a band plot; `compare` gives a verdict.
+use curriculum::pipeline::lock::Lock;
+use std::path::Path;
+use std::process::Command;
+
+const FILE: &str = r#"name: seeded
+hand: gripper
+seeds: [1, 2, 3]
+defaults:
+  agent: {hidden: [16], batch: 8, learning_starts: 10, replay: {capacity: 2000},
+          epsilon: {over_episodes: 5}}
+  task: {object: sphere, start_height: 0.15, goal_height: 0.26, steps: 20}
+stages:
+  one:
+    fingers: [claw_left]
+    train: {episodes: 6, checkpoint_every: 3, eval: {every: 3, episodes: 2}, until: {success_rate: 0.9, window: 5}}
+  two:
+    from: one
+    train: {episodes: 3}
+"#;
+
+fn cli(args: &[&str]) -> (i32, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_curriculum"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        ),
+    )
+}
+
+fn metrics(ck: &Path, seed: &str, stage: &str) -> String {
+    std::fs::read_to_string(ck.join(format!("seeded/{seed}/{stage}/metrics.csv"))).unwrap()
+}
+
+#[test]
+fn seeds_run_in_their_own_folders_differ_and_reproduce() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("seeded.yaml");
+    std::fs::write(&file, FILE).unwrap();
+    let (f, ck) = (file.to_str().unwrap(), dir.path().join("ck"));
+    let c = ck.to_str().unwrap();
+    let (code, out) = cli(&["run", f, "--checkpoints", c, "--jobs", "2"]);
+    assert_eq!(code, 3, "the `until` is out of reach on this budget: {out}");
+    for s in ["seed-1", "seed-2", "seed-3"] {
+        let lock = Lock::load(&ck.join(format!("seeded/{s}/curriculum.lock"))).unwrap();
+        assert!(lock.stages.contains_key("one"), "{s}: {out}");
+    }
+    assert!(out.contains("seed-2/one"), "{out}");
+    assert_ne!(metrics(&ck, "seed-1", "one"), metrics(&ck, "seed-2", "one"));
+    // `--seeds 2` elsewhere reproduces seed 2 exactly.
+    let ck2 = dir.path().join("again");
+    let (_, out2) = cli(&[
+        "run",
+        f,
+        "--checkpoints",
+        ck2.to_str().unwrap(),
+        "--seeds",
+        "2",
+    ]);
+    assert_eq!(
+        metrics(&ck, "seed-2", "one"),
+        metrics(&ck2, "seed-2", "one"),
+        "{out2}"
+    );
+    // A rerun trains nothing; dry-run lists every seed's stages.
+    let (_, out) = cli(&["run", f, "--checkpoints", c, "--keep-going", "--dry-run"]);
+    assert!(
+        out.contains("seed-3/one") && out.contains("up to date"),
+        "{out}"
+    );
+    assert!(
+        out.contains("seed-3/two") && out.contains("would run"),
+        "{out}"
+    );
+    let (code, out) = cli(&["run", f, "--checkpoints", c, "--keep-going", "--jobs", "2"]);
+    assert_eq!(code, 0, "{out}");
+
+    // report: IQM and CIs over the 3 seeds, and a band plot per stage.
+    let (code, rep) = cli(&["report", f, "--checkpoints", c]);
+    assert_eq!(code, 0, "{rep}");
+    assert!(rep.contains("| one | 3/3 |"), "{rep}");
+    assert!(rep.contains("IQM") && rep.contains("95% CI"), "{rep}");
+    assert!(ck.join("seeded/report/one.svg").exists());
+    let (code, js) = cli(&["report", f, "--checkpoints", c, "--json"]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&js).unwrap();
+    assert_eq!(v[0]["seeds"].as_array().unwrap().len(), 3);
+    // Censoring: no seed reached the target, so every seed counts at the budget (6).
+    assert_eq!(v[0]["episodes_iqm"]["value"], 6.0, "{js}");
+
+    // compare: a verdict with a CI, and an overlaid plot.
+    let a = format!("{f}:one");
+    let b = format!("{f}:two");
+    let plot = dir.path().join("cmp.svg");
+    let (code, cmp) = cli(&[
+        "compare",
+        &a,
+        &b,
+        "--checkpoints",
+        c,
+        "--metric",
+        "final",
+        "--plot",
+        plot.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{cmp}");
+    assert!(cmp.contains("of seed pairs (95% CI"), "{cmp}");
+    assert!(plot.exists());
+    let (code, bad) = cli(&["compare", &a, "nofile", "--checkpoints", c]);
+    assert_eq!(code, 2, "{bad}");
+}
+
+#[test]
+fn bad_seed_lists_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("seeded.yaml");
+    for (yaml, want) in [
+        (FILE.replace("seeds: [1, 2, 3]", "seeds: [1, 1]"), "twice"),
+        (FILE.replace("seeds: [1, 2, 3]", "seeds: []"), "seeds"),
+        (
+            FILE.replace("seeds: [1, 2, 3]", "seed: 4\nseeds: [1, 2]"),
+            "not both",
+        ),
+    ] {
+        std::fs::write(&file, yaml).unwrap();
+        let (code, out) = cli(&["validate", file.to_str().unwrap()]);
+        assert_eq!(code, 2, "{out}");
+        assert!(out.contains(want) && out.contains("seeds"), "{out}");
+    }
+    std::fs::write(&file, FILE).unwrap();
+    for s in ["5-1", "x", "1,1", ""] {
+        let (code, out) = cli(&["run", file.to_str().unwrap(), "--seeds", s, "--dry-run"]);
+        assert_eq!(code, 2, "--seeds {s}: {out}");
+    }
+}
