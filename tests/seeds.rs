@@ -83,6 +83,12 @@ fn seeds_run_in_their_own_folders_differ_and_reproduce() {
     let (code, out) = cli(&["run", f, "--checkpoints", c, "--keep-going", "--jobs", "2"]);
     assert_eq!(code, 0, "{out}");
 
+    // dag and inspect show every seed.
+    let (_, dag) = cli(&["dag", f, "--checkpoints", c]);
+    assert!(dag.contains("0/3 done, 3 until not met"), "{dag}");
+    let (code, ins) = cli(&["inspect", ck.join("seeded").to_str().unwrap()]);
+    assert_eq!(code, 0, "{ins}");
+    assert!(ins.contains("seed-1") && ins.contains("seed-3"), "{ins}");
     // report: IQM and CIs over the 3 seeds, and a band plot per stage.
     let (code, rep) = cli(&["report", f, "--checkpoints", c]);
     assert_eq!(code, 0, "{rep}");

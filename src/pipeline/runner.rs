@@ -98,6 +98,8 @@ pub enum Status {
     Skipped,
     /// A parent's `until` was not met (no --keep-going).
     Blocked(String),
+    /// Several seeds' statuses in one line (`dag` of a multi-seed curriculum).
+    Summary(String),
 }
 
 impl std::fmt::Display for Status {
@@ -108,6 +110,7 @@ impl std::fmt::Display for Status {
             Status::WouldRun(r) => write!(f, "would run: {r}"),
             Status::Skipped => write!(f, "not selected"),
             Status::Blocked(p) => write!(f, "blocked: `{p}` did not reach its `until`"),
+            Status::Summary(t) => write!(f, "{t}"),
         }
     }
 }
@@ -1280,6 +1283,55 @@ pub fn loader_graft_note(s: &Stage) -> Option<String> {
         }
         _ => None,
     }
+}
+
+/// A run holds this curriculum folder now (its `.run.pid` names a live process).
+pub fn run_active(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join(".run.pid"))
+        .ok()
+        .and_then(|t| t.split_whitespace().next().map(String::from))
+        .is_some_and(|pid| Path::new(&format!("/proc/{pid}")).exists())
+}
+
+/// Every stage's status over the seeds of a multi-seed curriculum, compactly
+/// (`4/5 done, 1 running`).
+pub fn seed_summary(curs: &[Curriculum], root: &Path) -> anyhow::Result<Vec<Planned>> {
+    let mut per_seed = Vec::new();
+    for c in curs {
+        let active = run_active(&curriculum_dir(c, root));
+        per_seed.push((lock_rows(c, root)?.1, active));
+    }
+    let Some((first, _)) = per_seed.first() else {
+        return Ok(Vec::new());
+    };
+    let mut out = Vec::new();
+    for p in first {
+        let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+        for (planned, active) in &per_seed {
+            let st = planned.iter().find(|q| q.name == p.name).map(|q| &q.status);
+            let k = match st {
+                Some(Status::UpToDate(Outcome::Done)) => "done",
+                Some(Status::UpToDate(Outcome::UntilNotMet)) => "until not met",
+                Some(Status::WouldRun(Reason::Incomplete)) if *active => "running",
+                Some(Status::WouldRun(Reason::Incomplete)) => "incomplete",
+                Some(Status::WouldRun(_)) => "to run",
+                Some(Status::Blocked(_)) => "blocked",
+                _ => "other",
+            };
+            *counts.entry(k).or_default() += 1;
+        }
+        let n = per_seed.len();
+        let done = counts.remove("done").unwrap_or(0);
+        let mut parts = vec![format!("{done}/{n} done")];
+        parts.extend(counts.iter().map(|(k, v)| format!("{v} {k}")));
+        out.push(Planned {
+            name: p.name.clone(),
+            fingerprint: String::new(),
+            spec_hash: String::new(),
+            status: Status::Summary(parts.join(", ")),
+        });
+    }
+    Ok(out)
 }
 
 /// Rows for `inspect DIR` and `dag`: the lock's view of each stage.

@@ -159,6 +159,27 @@ pub fn mermaid(cur: &Curriculum, planned: &[Planned]) -> String {
 /// `inspect DIR`: DIR is `checkpoints/<curriculum>`; its lock says which stages exist.
 pub fn inspect_dir(dir: &Path, json: bool) -> anyhow::Result<i32> {
     let lock_path = dir.join("curriculum.lock");
+    // A multi-seed folder: each seed-<n>/ in turn.
+    let mut seeds: Vec<std::path::PathBuf> = std::fs::read_dir(dir)
+        .map(|rd| {
+            rd.flatten()
+                .map(|e| e.path())
+                .filter(|p| {
+                    p.is_dir()
+                        && p.file_name()
+                            .is_some_and(|n| n.to_string_lossy().starts_with("seed-"))
+                        && p.join("curriculum.lock").exists()
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    if !lock_path.exists() && !seeds.is_empty() {
+        seeds.sort();
+        for sd in seeds {
+            inspect_dir(&sd, json)?;
+        }
+        return Ok(0);
+    }
     if !lock_path.exists() {
         return Err(crate::commands::bad_input(format!(
             "{}: no curriculum.lock here; is this a curriculum's checkpoint folder?",
@@ -238,7 +259,12 @@ pub fn dag(
     as_dot: bool,
     as_mermaid: bool,
 ) -> anyhow::Result<String> {
-    let (_, planned) = lock_rows(cur, root)?;
+    let planned = if cur.seeds.is_empty() {
+        lock_rows(cur, root)?.1
+    } else {
+        let curs = crate::report::seed_curricula(cur, &[])?;
+        super::runner::seed_summary(&curs, root)?
+    };
     Ok(if as_dot {
         dot(cur, &planned)
     } else if as_mermaid {
