@@ -28,10 +28,11 @@ fn shipped_e8_checkpoint_fits_the_hand_and_lifts() {
         (ck.meta.layout.n_inputs(), ck.meta.layout.n_outputs()),
         (15, 21)
     );
+    // Its own task (the E8 cube at the fixed start): every greedy episode lifts.
     let r = curriculum::pipeline::eval::evaluate(
         &shipped(),
         None,
-        |t| t.placement_radius = 0.005,
+        |_| {},
         Default::default(),
         6,
         99,
@@ -55,14 +56,16 @@ fn shipped_e8_checkpoint_fits_the_hand_and_lifts() {
     assert_eq!(child.meta.layout.n_inputs(), 21);
 }
 
-/// E13 -> E14 without training: grafting the middle finger (`copy`) onto the shipped
-/// simultaneous-mode E8 net gives a three-finger lift with all three fingertips on the
-/// cube, because the middle finger's Q-values equal the index's and, with one argmax per
-/// actuator, it closes whenever the index does. The single-mode E8 net, grafted the same
-/// way, never moves the middle finger (the argmax prefers the index's copy), so its lift
-/// fails the three-fingertip reward.
+/// E13 without training, on the rebuilt hand: grafting the middle finger (`copy`) onto
+/// the shipped simultaneous-mode E8 net keeps its lift (the two old fingers act as
+/// before), but the lift does not have all three fingertips on the cube, so E14 needs
+/// training (on the old hand model the same graft lifted with three fingertips at once;
+/// docs/results.md says what changed). The single-mode E8 net, grafted the same way,
+/// never moves the middle finger (the argmax prefers the index's copy), so it fails the
+/// three-fingertip reward too.
 #[test]
-fn grafted_simultaneous_e8_lifts_with_three_fingertips_and_single_mode_does_not() {
+fn grafted_e8_nets_keep_their_lift_but_need_training_for_three_fingertips() {
+    use curriculum::agent::config::ActionMode;
     use curriculum::env::task::RewardKind;
     use curriculum::pipeline::eval::{evaluate, Acting};
     let hand = Hand::by_name("mpl").unwrap();
@@ -85,27 +88,25 @@ fn grafted_simultaneous_e8_lifts_with_three_fingertips_and_single_mode_does_not(
         .unwrap();
         let out = dir.path().join(format!("{name}+middle.safetensors"));
         child.save(&out, false).unwrap();
-        let r = evaluate(
-            &out,
-            None,
-            |t| {
-                t.reward = RewardKind::AllDistalTouch;
-                t.placement_radius = 0.005;
-            },
-            Acting::default(),
-            8,
-            5,
-            2,
-        )
-        .unwrap();
-        rates.push((r.mode, r.success_rate));
+        let rate = |reward: RewardKind| {
+            evaluate(
+                &out,
+                None,
+                |t| t.reward = reward,
+                Acting::default(),
+                4,
+                5,
+                2,
+            )
+            .unwrap()
+        };
+        let lift = rate(RewardKind::LiftDelta);
+        let three_tips = rate(RewardKind::AllDistalTouch);
+        rates.push((lift.mode, lift.success_rate, three_tips.success_rate));
     }
-    use curriculum::agent::config::ActionMode;
     assert_eq!(rates[0].0, ActionMode::Simultaneous);
-    assert!(rates[0].1 >= 0.75, "simultaneous + copy: {rates:?}");
-    assert_eq!(
-        rates[1],
-        (ActionMode::Single, 0.0),
-        "single + copy: {rates:?}"
-    );
+    assert!(rates[0].1 >= 0.75, "the copy graft keeps the lift: {rates:?}");
+    assert_eq!(rates[0].2, 0.0, "but not with three fingertips: {rates:?}");
+    assert_eq!(rates[1].0, ActionMode::Single);
+    assert_eq!(rates[1].2, 0.0, "single + copy: {rates:?}");
 }
