@@ -1,9 +1,16 @@
-//! Links Debian's libmujoco (2.2.2) and compiles the small C shim that turns MuJoCo's
-//! fatal errors into error returns (src/mujoco/shim.c).
+//! Links Debian's libmujoco (2.2.2) and compiles the small C shims: src/mujoco/shim.c
+//! turns MuJoCo's fatal errors into error returns; src/mujoco/gl_shim.c creates an
+//! offscreen OpenGL context through OSMesa for `curriculum render`.
+//!
+//! OSMesa is optional at build time: when /usr/include/GL/osmesa.h is missing the GL shim
+//! is compiled as a stub whose context creation fails with a message naming the package
+//! (`libosmesa6-dev`), so training, evaluation and the tests that do not render still
+//! build and run; only rendering fails, at run time, with exit code 2.
 use std::path::Path;
 
 fn main() {
     println!("cargo:rerun-if-changed=src/mujoco/shim.c");
+    println!("cargo:rerun-if-changed=src/mujoco/gl_shim.c");
     println!("cargo:rerun-if-changed=build.rs");
     let header = Path::new("/usr/include/mujoco/mujoco.h");
     let lib_candidates = [
@@ -25,5 +32,24 @@ fn main() {
         .include("/usr/include")
         .flag_if_supported("-Wno-unused-parameter")
         .compile("curriculum_mujoco_shim");
+
+    let osmesa_header = Path::new("/usr/include/GL/osmesa.h");
+    println!("cargo:rerun-if-changed={}", osmesa_header.display());
+    let mut gl = cc::Build::new();
+    gl.file("src/mujoco/gl_shim.c").include("/usr/include");
+    if osmesa_header.exists() {
+        gl.define("CUR_HAVE_OSMESA", None);
+    } else {
+        println!(
+            "cargo:warning=OSMesa headers not found ({}): `curriculum render` will fail at run time. \
+             Install them with: apt-get install -y libosmesa6-dev",
+            osmesa_header.display()
+        );
+    }
+    gl.compile("curriculum_gl_shim");
+    // After both archives: MuJoCo's renderer resolves GL through the current context.
     println!("cargo:rustc-link-lib=dylib=mujoco");
+    if osmesa_header.exists() {
+        println!("cargo:rustc-link-lib=dylib=OSMesa");
+    }
 }

@@ -39,6 +39,9 @@ pub enum Command {
     },
     /// Greedy success rate of a checkpoint on its own task (or an overridden one).
     Eval(EvalArgs),
+    /// Render greedy episodes of a checkpoint (GIF, PNG contact sheet, MP4), or a hand
+    /// model alone from three views (--model); offscreen through OSMesa.
+    Render(RenderArgs),
     /// Write a copy of a checkpoint for sharing: online weights and metadata only
     /// (no target, Adam or RNG state). Never overwrites without --force.
     Export {
@@ -139,6 +142,57 @@ pub struct EvalArgs {
     pub envs: usize,
     #[arg(long)]
     pub json: bool,
+    /// Also render the first greedy episodes (up to 3) as GIFs into this folder.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct RenderArgs {
+    /// The checkpoint whose greedy episodes are rendered (on its own task).
+    #[arg(required_unless_present = "model", conflicts_with = "model")]
+    pub checkpoint: Option<PathBuf>,
+    /// Render a hand model alone, front, side and top views side by side in one PNG:
+    /// `mpl`, `gripper`, a `*.hand.yaml` or an MJCF `*.xml`. No network.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Output file: .gif (animation), .png (contact sheet of frames) or .mp4 (ffmpeg).
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 1)]
+    pub episodes: u64,
+    #[arg(long, default_value_t = 12345)]
+    pub seed: u64,
+    /// Override the object: a shape, or several separated by commas.
+    #[arg(long)]
+    pub object: Option<String>,
+    /// Override the start height: a value or LO,HI.
+    #[arg(long)]
+    pub start_height: Option<String>,
+    /// Place the object uniformly within this radius (m) of its spot.
+    #[arg(long)]
+    pub placement_radius: Option<f64>,
+    /// Override the reward: lift_delta, height or all_distal_touch.
+    #[arg(long)]
+    pub reward: Option<String>,
+    /// Override the action mode: single or simultaneous.
+    #[arg(long)]
+    pub mode: Option<String>,
+    /// Override the episode's step limit.
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Frames per second of the animation.
+    #[arg(long, default_value_t = 25.0)]
+    pub fps: f64,
+    /// Frame size WxH in pixels.
+    #[arg(long, default_value = "480x360")]
+    pub size: String,
+    /// Render every K-th agent step (the first and last are always rendered).
+    #[arg(long, default_value_t = 2)]
+    pub every: usize,
+    /// Camera preset: front, side or top.
+    #[arg(long, default_value = "front")]
+    pub camera: String,
 }
 
 #[derive(Debug, clap::Args)]

@@ -1,6 +1,6 @@
 //! What each CLI command does (kept out of main.rs so it stays a few lines).
 use crate::checkpoint::{file_hash, Checkpoint};
-use crate::cli::{Cli, Command, EnvCommand, EvalArgs, GraftArgs, InspectArgs, RunArgs};
+use crate::cli::{Cli, Command, EnvCommand, EvalArgs, GraftArgs, InspectArgs, RenderArgs, RunArgs};
 use crate::hand::Hand;
 use crate::mujoco::{Data, Model};
 use anyhow::Context;
@@ -53,6 +53,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             Ok(0)
         }
         Command::Eval(a) => eval(&a),
+        Command::Render(a) => render(&a),
         Command::Graft(a) => graft(&a),
         Command::Export { from, out, force } => {
             if same_file(&out, &from) {
@@ -446,52 +447,123 @@ fn parse_choice<T: serde::de::DeserializeOwned>(
         .map_err(|_| bad_input(format!("{flag}: unknown {what} `{value}` ({choices})")))
 }
 
-fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
-    use crate::env::task::{ObjectChoice, ObjectSpec, Shape, ValueOrRange};
-    let object = match &a.object {
-        None => None,
-        Some(s) => {
-            let mut v = Vec::new();
-            for part in s.split(',') {
-                let shape: Shape = parse_choice(
-                    "--object",
-                    "shape",
-                    part,
-                    "sphere, cube, ellipsoid, cuboid, cylinder",
-                )?;
-                v.push(ObjectSpec::Shape(shape));
+/// The task flags `eval` and `render` share, parsed.
+#[derive(Debug, Clone, Default)]
+struct TaskFlags {
+    object: Option<crate::env::task::ObjectChoice>,
+    start: Option<crate::env::task::ValueOrRange>,
+    reward: Option<crate::env::task::RewardKind>,
+    mode: Option<crate::agent::config::ActionMode>,
+    goal_height: Option<f64>,
+    steps: Option<usize>,
+    placement_radius: Option<f64>,
+    shaking: Option<f64>,
+}
+
+impl TaskFlags {
+    /// Parse the string-valued flags (`--object`, `--start-height`, `--reward`, `--mode`).
+    fn parse(
+        object: Option<&str>,
+        start_height: Option<&str>,
+        reward: Option<&str>,
+        mode: Option<&str>,
+    ) -> anyhow::Result<TaskFlags> {
+        use crate::env::task::{ObjectChoice, ObjectSpec, Shape, ValueOrRange};
+        let object = match object {
+            None => None,
+            Some(s) => {
+                let mut v = Vec::new();
+                for part in s.split(',') {
+                    let shape: Shape = parse_choice(
+                        "--object",
+                        "shape",
+                        part,
+                        "sphere, cube, ellipsoid, cuboid, cylinder",
+                    )?;
+                    v.push(ObjectSpec::Shape(shape));
+                }
+                Some(if v.len() == 1 {
+                    ObjectChoice::One(v.remove(0))
+                } else {
+                    ObjectChoice::Many(v)
+                })
             }
-            Some(if v.len() == 1 {
-                ObjectChoice::One(v.remove(0))
-            } else {
-                ObjectChoice::Many(v)
+        };
+        let start = match start_height {
+            None => None,
+            Some(s) => {
+                let parts: Vec<Result<f64, _>> =
+                    s.split(',').map(|p| p.trim().parse::<f64>()).collect();
+                match parts.as_slice() {
+                    [Ok(v)] => Some(ValueOrRange::Value(*v)),
+                    [Ok(lo), Ok(hi)] => Some(ValueOrRange::Range([*lo, *hi])),
+                    _ => return Err(bad_input(format!("--start-height `{s}`: a value or LO,HI"))),
+                }
+            }
+        };
+        let reward = reward
+            .map(|s| {
+                parse_choice(
+                    "--reward",
+                    "reward",
+                    s,
+                    "lift_delta, height, all_distal_touch",
+                )
             })
-        }
-    };
-    let start = match &a.start_height {
-        None => None,
-        Some(s) => {
-            let parts: Vec<Result<f64, _>> =
-                s.split(',').map(|p| p.trim().parse::<f64>()).collect();
-            match parts.as_slice() {
-                [Ok(v)] => Some(ValueOrRange::Value(*v)),
-                [Ok(lo), Ok(hi)] => Some(ValueOrRange::Range([*lo, *hi])),
-                _ => return Err(bad_input(format!("--start-height `{s}`: a value or LO,HI"))),
-            }
-        }
-    };
-    let reward: Option<crate::env::task::RewardKind> = a
-        .reward
-        .as_deref()
-        .map(|s| {
-            parse_choice(
-                "--reward",
-                "reward",
-                s,
-                "lift_delta, height, all_distal_touch",
-            )
+            .transpose()?;
+        let mode = mode
+            .map(|s| parse_choice("--mode", "mode", s, "single, simultaneous"))
+            .transpose()?;
+        Ok(TaskFlags {
+            object,
+            start,
+            reward,
+            mode,
+            ..Default::default()
         })
-        .transpose()?;
+    }
+
+    fn apply(&self, t: &mut crate::env::Task) {
+        if let Some(r) = self.reward {
+            t.reward = r;
+        }
+        if let Some(o) = &self.object {
+            t.object = o.clone();
+        }
+        if let Some(s) = self.start {
+            t.start_height = s;
+        }
+        if let Some(g) = self.goal_height {
+            t.goal_height = g;
+        }
+        if let Some(n) = self.steps {
+            t.steps = n;
+        }
+        if let Some(r) = self.placement_radius {
+            t.placement_radius = r;
+        }
+        if let Some(amplitude) = self.shaking {
+            t.shaking = Some(crate::env::task::Shaking {
+                amplitude,
+                ..Default::default()
+            });
+        }
+    }
+}
+
+fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
+    let flags = TaskFlags {
+        goal_height: a.goal_height,
+        steps: a.steps,
+        placement_radius: a.placement_radius,
+        shaking: a.shaking,
+        ..TaskFlags::parse(
+            a.object.as_deref(),
+            a.start_height.as_deref(),
+            a.reward.as_deref(),
+            a.mode.as_deref(),
+        )?
+    };
     if a.episodes == 0 {
         return Err(bad_input("--episodes 0: evaluate at least one episode"));
     }
@@ -507,42 +579,12 @@ fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
             a.epsilon
         )));
     }
-    let mode: Option<crate::agent::config::ActionMode> = a
-        .mode
-        .as_deref()
-        .map(|s| parse_choice("--mode", "mode", s, "single, simultaneous"))
-        .transpose()?;
     let r = crate::pipeline::eval::evaluate(
         &a.checkpoint,
         None,
-        |t| {
-            if let Some(r) = reward {
-                t.reward = r;
-            }
-            if let Some(o) = object {
-                t.object = o;
-            }
-            if let Some(s) = start {
-                t.start_height = s;
-            }
-            if let Some(g) = a.goal_height {
-                t.goal_height = g;
-            }
-            if let Some(n) = a.steps {
-                t.steps = n;
-            }
-            if let Some(r) = a.placement_radius {
-                t.placement_radius = r;
-            }
-            if let Some(amplitude) = a.shaking {
-                t.shaking = Some(crate::env::task::Shaking {
-                    amplitude,
-                    ..Default::default()
-                });
-            }
-        },
+        |t| flags.apply(t),
         crate::pipeline::eval::Acting {
-            mode,
+            mode: flags.mode,
             epsilon: a.epsilon,
         },
         a.episodes,
@@ -554,5 +596,207 @@ fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
     } else {
         print!("{}", crate::pipeline::eval::render(&r));
     }
+    if let Some(dir) = &a.record {
+        record_eval(a, &flags, dir)?;
+    }
+    Ok(0)
+}
+
+/// Episodes `eval --record` renders.
+pub const RECORD_EPISODES: u64 = 3;
+
+/// `eval --record DIR`: the first greedy episodes (up to RECORD_EPISODES) of one env seeded
+/// as eval's first env, as DIR/episode_N.gif. With one eval env these are exactly the first
+/// evaluated episodes; with more they are that env's share of them.
+fn record_eval(a: &EvalArgs, flags: &TaskFlags, dir: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| bad_input(format!("--record {}: cannot create it: {e}", dir.display())))?;
+    let p = crate::pipeline::eval::prepare(
+        &a.checkpoint,
+        None,
+        |t| flags.apply(t),
+        flags.mode,
+        a.seed,
+        1,
+    )?;
+    let opts = crate::render::RecordOptions {
+        size: (480, 360),
+        fps: 25.0,
+        every: 2,
+        camera: crate::render::CameraPreset::Front,
+    };
+    let n = a.episodes.min(RECORD_EPISODES);
+    record_episodes(p, opts, n, |i| dir.join(format!("episode_{i}.gif")), true)?;
+    Ok(())
+}
+
+/// Map rendering errors to exit codes: what the user can fix (no GL library, an
+/// unwritable or unknown --out, a bad --size, no ffmpeg) is exit 2.
+fn render_error(e: crate::render::RenderError) -> anyhow::Error {
+    use crate::mujoco::RenderError as Gl;
+    use crate::render::RenderError as R;
+    match e {
+        R::Gl(Gl::NoGl(_) | Gl::BadSize { .. })
+        | R::Output { .. }
+        | R::NoFfmpeg
+        | R::BadSize(_)
+        | R::BadCamera(_) => bad_input(e),
+        e => anyhow::Error::new(e),
+    }
+}
+
+/// Render `n` greedy episodes of a prepared checkpoint: into one file (`out(0)`) or, with
+/// `one_file_each`, into `out(1)`, `out(2)`, ...
+fn record_episodes(
+    p: crate::pipeline::eval::Prepared,
+    opts: crate::render::RecordOptions,
+    n: u64,
+    out: impl Fn(u64) -> std::path::PathBuf,
+    one_file_each: bool,
+) -> anyhow::Result<()> {
+    use crate::render::{encode::Sink, Recorder};
+    let crate::pipeline::eval::Prepared {
+        mut agent,
+        mut envs,
+        ..
+    } = p;
+    let env = &mut envs[0];
+    let mut rec = Recorder::new(env.data().model(), opts).map_err(render_error)?;
+    let t0 = std::time::Instant::now();
+    let open = |path: &Path| Sink::open(path, opts.size.0, opts.size.1, opts.fps);
+    let mut sink = if one_file_each {
+        None
+    } else {
+        Some(open(&out(0)).map_err(render_error)?)
+    };
+    for ep in 1..=n {
+        let r = if one_file_each {
+            let path = out(ep);
+            let mut s = open(&path).map_err(render_error)?;
+            let r = rec
+                .episode(&mut agent, env, &mut s, ep, n)
+                .map_err(render_error)?;
+            s.finish().map_err(render_error)?;
+            println!("wrote {}", path.display());
+            r
+        } else {
+            rec.episode(&mut agent, env, sink.as_mut().expect("open"), ep, n)
+                .map_err(render_error)?
+        };
+        println!(
+            "  episode {ep}/{n}: {} after {} steps, reward {:.2}, {} frames",
+            if r.success { "SUCCESS" } else { "no success" },
+            r.steps,
+            r.reward,
+            r.frames
+        );
+    }
+    if let Some(s) = sink {
+        s.finish().map_err(render_error)?;
+        println!("wrote {}", out(0).display());
+    }
+    println!(
+        "rendered {} frames at {}x{} in {:.2} s: {:.1} frames/s rendering ({:.1} frames/s overall)",
+        rec.rendered,
+        opts.size.0,
+        opts.size.1,
+        rec.render_seconds,
+        rec.rendered as f64 / rec.render_seconds.max(1e-9),
+        rec.rendered as f64 / t0.elapsed().as_secs_f64().max(1e-9)
+    );
+    Ok(())
+}
+
+fn render(a: &RenderArgs) -> anyhow::Result<i32> {
+    use crate::render::{parse_size, CameraPreset, RecordOptions};
+    let size = parse_size(&a.size).map_err(render_error)?;
+    let camera: CameraPreset = a.camera.parse().map_err(render_error)?;
+    if !(a.fps > 0.0 && a.fps <= 100.0) {
+        return Err(bad_input(format!("--fps {}: must be in (0, 100]", a.fps)));
+    }
+    if a.every == 0 {
+        return Err(bad_input("--every 0: render every K-th step, K >= 1"));
+    }
+    if a.episodes == 0 || a.episodes > 100 {
+        return Err(bad_input(format!(
+            "--episodes {}: render 1 to 100 episodes",
+            a.episodes
+        )));
+    }
+    let format = crate::render::encode::Format::from_path(&a.out).map_err(render_error)?;
+    if let Some(target) = &a.model {
+        if format != crate::render::encode::Format::Png {
+            return Err(bad_input(format!(
+                "--out {}: --model renders three still views into one .png",
+                a.out.display()
+            )));
+        }
+        return render_model(target, size, &a.out);
+    }
+    let ckpt = a
+        .checkpoint
+        .as_ref()
+        .expect("clap requires CHECKPOINT or --model");
+    let flags = TaskFlags {
+        steps: a.steps,
+        placement_radius: a.placement_radius,
+        ..TaskFlags::parse(
+            a.object.as_deref(),
+            a.start_height.as_deref(),
+            a.reward.as_deref(),
+            a.mode.as_deref(),
+        )?
+    };
+    let p = crate::pipeline::eval::prepare(ckpt, None, |t| flags.apply(t), flags.mode, a.seed, 1)?;
+    let opts = RecordOptions {
+        size,
+        fps: a.fps,
+        every: a.every,
+        camera,
+    };
+    println!(
+        "rendering {} greedy episode(s) of {} (camera {}, every {} step(s))",
+        a.episodes,
+        ckpt.display(),
+        camera.name(),
+        a.every
+    );
+    record_episodes(p, opts, a.episodes, |_| a.out.clone(), false)?;
+    Ok(0)
+}
+
+/// `render --model`: the hand in its episode-start pose (the hand's own check task:
+/// preshape, start height, object placed and settled), or an MJCF file at qpos0.
+fn render_model(target: &Path, size: (u32, u32), out: &Path) -> anyhow::Result<i32> {
+    let t0 = std::time::Instant::now();
+    let img = match resolve_hand(target).map_err(bad_input)? {
+        Some(hand) => {
+            let c = &hand.spec.check;
+            let mut envs =
+                crate::pipeline::runner::build_envs(&hand, &c.fingers, &c.task, 1, 0, 0)?;
+            let env = &mut envs[0];
+            let mut obs = vec![0f32; crate::env::Env::layout(env).n_inputs()];
+            crate::env::Env::reset(env, &mut obs)?;
+            let object = env.object_pos();
+            crate::render::three_views(env.data_mut(), object, size, hand.name())
+        }
+        None => {
+            let m = Model::from_xml_path(target).map_err(bad_input)?;
+            let mut d = Data::new(Arc::new(m))?;
+            d.forward()?;
+            let object = crate::render::object_or_origin(&d);
+            let name = target.display().to_string();
+            crate::render::three_views(&mut d, object, size, &name)
+        }
+    }
+    .map_err(render_error)?;
+    crate::render::encode::save_png(out, &img).map_err(render_error)?;
+    println!(
+        "wrote {} ({}x{}, front/side/top, {:.2} s)",
+        out.display(),
+        img.width,
+        img.height,
+        t0.elapsed().as_secs_f64()
+    );
     Ok(0)
 }

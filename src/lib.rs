@@ -19,5 +19,6 @@ pub mod metrics;
 pub mod mujoco;
 pub mod nn;
 pub mod pipeline;
+pub mod render;
 pub mod replay;
 pub mod surgery;

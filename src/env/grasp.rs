@@ -258,6 +258,11 @@ impl GraspEnv {
     pub fn data(&self) -> &Data {
         &self.data
     }
+    /// The simulation, mutably: for the renderer (`mjv_updateScene` needs `mjData*`).
+    /// Changing the state here would bypass the env's bookkeeping; only render.
+    pub fn data_mut(&mut self) -> &mut Data {
+        &mut self.data
+    }
     /// The object's world position.
     pub fn object_pos(&self) -> [f64; 3] {
         self.data.xpos(self.object_body)

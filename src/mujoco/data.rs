@@ -79,6 +79,11 @@ impl Data {
         Arc::make_mut(&mut self.model)
     }
 
+    /// For the renderer (`mjv_updateScene` uses the data's stack as scratch space).
+    pub(super) fn as_mut_ptr(&mut self) -> *mut ffi::mjData {
+        self.ptr.as_ptr()
+    }
+
     fn raw(&self) -> &ffi::mjData {
         // SAFETY: `ptr` is valid while `self` lives.
         unsafe { self.ptr.as_ref() }

@@ -6,6 +6,8 @@
 //!   never waits for Enter, exits, or unwinds through Rust frames.
 //! - `model.rs`: `Model` owns one `*mut mjModel`; `data.rs`: `Data` owns one `*mut mjData`
 //!   and holds an `Arc<Model>`, so the model always outlives its data.
+//! - `render.rs` + `gl_shim.c`: offscreen rendering (`Renderer` owns an OSMesa GL context,
+//!   an `mjvScene` and an `mjrContext`); the guarded mjv/mjr calls live in `shim.c`.
 //!
 //! # Threads
 //! `Model` is `Send + Sync`: after loading it is only read (every MuJoCo function that
@@ -18,9 +20,11 @@ mod data;
 #[allow(clippy::all, unused)]
 mod ffi;
 mod model;
+mod render;
 
 pub use data::{Data, StepReport};
 pub use model::{GeomShape, Model, ObjKind};
+pub use render::{gl_available, Camera, RenderError, Renderer, RgbImage, MAX_SIDE};
 
 use std::ffi::{c_char, c_int, CStr};
 use std::sync::OnceLock;

@@ -382,6 +382,18 @@ impl Model {
         (adr, dim)
     }
 
+    /// Every touch sensor with its site: (sensor id, site id, sensordata address).
+    pub fn touch_sites(&self) -> Vec<(usize, usize, usize)> {
+        let n = self.nsensor();
+        let types = self.slice(self.raw().sensor_type, n);
+        let objs = self.slice(self.raw().sensor_objid, n);
+        let adrs = self.slice(self.raw().sensor_adr, n);
+        (0..n)
+            .filter(|&s| types[s] == ffi::mjtSensor__mjSENS_TOUCH as i32 && objs[s] >= 0)
+            .map(|s| (s, objs[s] as usize, adrs[s] as usize))
+            .collect()
+    }
+
     /// The reference configuration qpos0.
     pub fn qpos0(&self) -> &[f64] {
         self.slice(self.raw().qpos0, self.nq())

@@ -73,3 +73,22 @@ int cur_load_xml(const char *filename, const mjVFS *vfs, char *error, int error_
 }
 
 int cur_copy_model(const mjModel *m, mjModel **out) { GUARD(*out = mj_copyModel(0, m)) }
+
+// Rendering (src/mujoco/render.rs): the mjv/mjr calls that may raise mju_error (a GL
+// context that cannot be set up, a scene too small) go through the same guard.
+int cur_make_scene(const mjModel *m, mjvScene *scn, int maxgeom) {
+  GUARD(mjv_makeScene(m, scn, maxgeom))
+}
+
+int cur_make_context(const mjModel *m, mjrContext *con, int fontscale) {
+  GUARD(mjr_makeContext(m, con, fontscale); mjr_setBuffer(mjFB_OFFSCREEN, con))
+}
+
+int cur_update_scene(const mjModel *m, mjData *d, const mjvOption *opt, mjvCamera *cam,
+                     mjvScene *scn) {
+  GUARD(mjv_updateScene(m, d, opt, NULL, cam, mjCAT_ALL, scn))
+}
+
+int cur_render_read(mjrRect viewport, mjvScene *scn, const mjrContext *con, unsigned char *rgb) {
+  GUARD(mjr_render(viewport, scn, con); mjr_readPixels(rgb, NULL, viewport, con))
+}

@@ -34,18 +34,25 @@ pub struct Acting {
     pub epsilon: f64,
 }
 
-/// Evaluate for `episodes` episodes on `task` (None: the checkpoint's own), greedily in
-/// the checkpoint's action mode unless `acting` says otherwise.
-#[allow(clippy::too_many_arguments)]
-pub fn evaluate(
+/// A checkpoint made ready to act on its task: what `eval` and `render` share.
+pub struct Prepared {
+    pub task: Task,
+    pub agent: crate::agent::Agent,
+    pub envs: Vec<crate::env::GraspEnv>,
+}
+
+/// Load the checkpoint at `path`, resolve its task (`task`, else the checkpoint's own,
+/// then `overrides`), build its acting agent (greedy, in `mode` or the checkpoint's) and
+/// `n_envs` envs seeded from `seed`. User errors (a bad file, a task the hand cannot run,
+/// a network that does not fit) exit 2.
+pub fn prepare(
     path: &Path,
     task: Option<Task>,
     overrides: impl FnOnce(&mut Task),
-    acting: Acting,
-    episodes: u64,
+    mode: Option<ActionMode>,
     seed: u64,
     n_envs: usize,
-) -> anyhow::Result<EvalReport> {
+) -> anyhow::Result<Prepared> {
     let ck = Checkpoint::load(path).map_err(crate::commands::bad_input)?;
     let hand = Hand::by_name(&ck.meta.hand).map_err(crate::commands::bad_input)?;
     let mut task = match task {
@@ -62,14 +69,12 @@ pub fn evaluate(
     };
     overrides(&mut task);
     task.validate("task.").map_err(crate::commands::bad_input)?;
-    let mut agent = super::nets::acting_agent(&ck, acting.mode, seed)?;
-    let mode = agent.config().mode;
+    let agent = super::nets::acting_agent(&ck, mode, seed)?;
     let layout = ck.meta.layout.clone();
     // A task the hand cannot run (a start height outside the arm's range, ...) is the
     // user's input: exit 2.
-    let mut envs =
-        super::runner::build_envs(&hand, &ck.meta.fingers, &task, n_envs.max(1), seed, 0)
-            .map_err(|e| crate::commands::bad_input(format!("{}: {e:#}", path.display())))?;
+    let envs = super::runner::build_envs(&hand, &ck.meta.fingers, &task, n_envs.max(1), seed, 0)
+        .map_err(|e| crate::commands::bad_input(format!("{}: {e:#}", path.display())))?;
     if envs[0].layout() != &layout {
         let want = crate::checkpoint::Expect {
             layout: Some(envs[0].layout()),
@@ -83,6 +88,27 @@ pub fn evaluate(
             want.diff(&ck.meta).join("\n  ")
         )));
     }
+    Ok(Prepared { task, agent, envs })
+}
+
+/// Evaluate for `episodes` episodes on `task` (None: the checkpoint's own), greedily in
+/// the checkpoint's action mode unless `acting` says otherwise.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate(
+    path: &Path,
+    task: Option<Task>,
+    overrides: impl FnOnce(&mut Task),
+    acting: Acting,
+    episodes: u64,
+    seed: u64,
+    n_envs: usize,
+) -> anyhow::Result<EvalReport> {
+    let Prepared {
+        task,
+        mut agent,
+        mut envs,
+    } = prepare(path, task, overrides, acting.mode, seed, n_envs)?;
+    let mode = agent.config().mode;
     let t0 = std::time::Instant::now();
     let threads = envs.len().min(2);
     let sum = crate::agent::train::evaluate_eps(
