@@ -83,7 +83,17 @@ impl CameraPreset {
     /// The camera for an object at `object` (world, m): it looks a little above the
     /// object, where the fingers close, from about 45 cm.
     pub fn camera(self, object: [f64; 3]) -> Camera {
-        let lookat = [object[0], object[1], object[2] + 0.06];
+        self.camera_between(object, None)
+    }
+
+    /// As `camera`, but when the hand (`hand`, e.g. its palm) is high above the object
+    /// the camera looks half way up, so a lift keeps both in the picture.
+    pub fn camera_between(self, object: [f64; 3], hand: Option<[f64; 3]>) -> Camera {
+        let mut z = object[2] + 0.06;
+        if let Some(h) = hand {
+            z = z.max(0.5 * (object[2] + h[2]));
+        }
+        let lookat = [object[0], object[1], z];
         let (azimuth, elevation, distance) = match self {
             // MuJoCo looks along (cos el cos az, cos el sin az, sin el).
             CameraPreset::Front => (180.0, -12.0, 0.45),
@@ -196,7 +206,10 @@ impl Recorder {
     }
 
     fn frame(&mut self, env: &mut GraspEnv, lines: &[String]) -> Result<RgbImage, RenderError> {
-        let cam = self.opts.camera.camera(env.object_pos());
+        let cam = self
+            .opts
+            .camera
+            .camera_between(env.object_pos(), hand_position(env.data()));
         let colours = touch_colours(env.data());
         let t0 = std::time::Instant::now();
         let mut img = self.renderer.render(env.data_mut(), &cam, &colours)?;
@@ -299,6 +312,15 @@ pub fn three_views(
         views.push(img);
     }
     Ok(encode::side_by_side(&views, 4, [255, 255, 255]))
+}
+
+/// The hand's position: its `palm` body (MPL) or its `arm` body (the gripper).
+pub fn hand_position(data: &Data) -> Option<[f64; 3]> {
+    let m = data.model();
+    ["palm", "arm"]
+        .iter()
+        .find_map(|n| m.id(ObjKind::Body, n).ok())
+        .map(|b| data.xpos(b))
 }
 
 /// Where a model without a hand description should be looked at: its `object` body if
