@@ -35,21 +35,26 @@ fn main() {
 
     let osmesa_header = Path::new("/usr/include/GL/osmesa.h");
     println!("cargo:rerun-if-changed={}", osmesa_header.display());
+    // CURRICULUM_NO_OSMESA=1 builds the stub even where OSMesa is installed (to check the
+    // run-time error of a machine without it).
+    println!("cargo:rerun-if-env-changed=CURRICULUM_NO_OSMESA");
+    let have_osmesa =
+        osmesa_header.exists() && std::env::var_os("CURRICULUM_NO_OSMESA").is_none();
     let mut gl = cc::Build::new();
     gl.file("src/mujoco/gl_shim.c").include("/usr/include");
-    if osmesa_header.exists() {
+    if have_osmesa {
         gl.define("CUR_HAVE_OSMESA", None);
     } else {
         println!(
-            "cargo:warning=OSMesa headers not found ({}): `curriculum render` will fail at run time. \
-             Install them with: apt-get install -y libosmesa6-dev",
+            "cargo:warning=building without OSMesa ({} missing or CURRICULUM_NO_OSMESA set): \
+             `curriculum render` will fail at run time. Install it with: apt-get install -y libosmesa6-dev",
             osmesa_header.display()
         );
     }
     gl.compile("curriculum_gl_shim");
     // After both archives: MuJoCo's renderer resolves GL through the current context.
     println!("cargo:rustc-link-lib=dylib=mujoco");
-    if osmesa_header.exists() {
+    if have_osmesa {
         println!("cargo:rustc-link-lib=dylib=OSMesa");
     }
 }
