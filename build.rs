@@ -38,8 +38,7 @@ fn main() {
     // CURRICULUM_NO_OSMESA=1 builds the stub even where OSMesa is installed (to check the
     // run-time error of a machine without it).
     println!("cargo:rerun-if-env-changed=CURRICULUM_NO_OSMESA");
-    let have_osmesa =
-        osmesa_header.exists() && std::env::var_os("CURRICULUM_NO_OSMESA").is_none();
+    let have_osmesa = osmesa_header.exists() && std::env::var_os("CURRICULUM_NO_OSMESA").is_none();
     let mut gl = cc::Build::new();
     gl.file("src/mujoco/gl_shim.c").include("/usr/include");
     if have_osmesa {
