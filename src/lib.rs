@@ -19,6 +19,7 @@ pub mod metrics;
 pub mod mujoco;
 pub mod nn;
 pub mod pipeline;
+pub mod render;
 pub mod replay;
 pub mod report;
 pub mod surgery;
