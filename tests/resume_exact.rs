@@ -84,7 +84,7 @@ fn an_interrupted_and_resumed_run_matches_an_uninterrupted_one() {
         .unwrap()
         .meta
         .episodes;
-    assert!(at >= 40 && at < 120, "interrupted at {at}");
+    assert!((40..120).contains(&at), "interrupted at {at}");
     let text = run(&file, &resumed);
     assert!(text.contains("replay memory restored"), "{text}");
 

@@ -105,7 +105,10 @@ fn grafted_e8_nets_keep_their_lift_but_need_training_for_three_fingertips() {
         rates.push((lift.mode, lift.success_rate, three_tips.success_rate));
     }
     assert_eq!(rates[0].0, ActionMode::Simultaneous);
-    assert!(rates[0].1 >= 0.75, "the copy graft keeps the lift: {rates:?}");
+    assert!(
+        rates[0].1 >= 0.75,
+        "the copy graft keeps the lift: {rates:?}"
+    );
     assert_eq!(rates[0].2, 0.0, "but not with three fingertips: {rates:?}");
     assert_eq!(rates[1].0, ActionMode::Single);
     assert_eq!(rates[1].2, 0.0, "single + copy: {rates:?}");

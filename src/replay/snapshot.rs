@@ -237,7 +237,7 @@ mod tests {
                 let mut c = Replay::new(
                     &ReplayConfig {
                         capacity: 17,
-                        ..cfg.clone()
+                        ..cfg
                     },
                     3,
                     2,

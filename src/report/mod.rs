@@ -232,9 +232,12 @@ pub fn per_seed_table(reports: &[StageReport]) -> String {
     s
 }
 
+/// One point of an IQM curve: (episode, IQM, CI low, CI high).
+pub type BandPoint = (f64, f64, f64, f64);
+
 /// The IQM of the seeds' success-rate curves with a 95% bootstrap band; a seed whose
 /// stage stopped early holds its last value.
-pub fn curve_band(seeds: &[SeedResult], stride: usize) -> Vec<(f64, f64, f64, f64)> {
+pub fn curve_band(seeds: &[SeedResult], stride: usize) -> Vec<BandPoint> {
     let n = seeds.iter().map(|s| s.curve.len()).max().unwrap_or(0);
     let mut out = Vec::new();
     let mut i = 0;
@@ -253,7 +256,7 @@ pub fn curve_band(seeds: &[SeedResult], stride: usize) -> Vec<(f64, f64, f64, f6
 
 /// Draw IQM curves with CI bands, one per (label, band), to an SVG.
 pub fn plot_bands(
-    bands: &[(String, Vec<(f64, f64, f64, f64)>)],
+    bands: &[(String, Vec<BandPoint>)],
     title: &str,
     path: &Path,
 ) -> anyhow::Result<()> {
