@@ -121,9 +121,10 @@ pub struct RunArgs {
     /// Run this stage and everything downstream of it.
     #[arg(long = "from")]
     pub from_stage: Option<String>,
-    /// Stages to run at once (independent branches).
-    #[arg(long, default_value_t = 1)]
-    pub jobs: usize,
+    /// Stage runs at once: independent branches, or seeds with --seeds. Default: as many
+    /// as keep jobs x the stages' `threads` within this machine's cores (at least 1).
+    #[arg(long)]
+    pub jobs: Option<usize>,
     /// Run downstream stages even when a parent's `until` was not met.
     #[arg(long)]
     pub keep_going: bool,

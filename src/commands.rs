@@ -502,12 +502,29 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
         Some(spec) => crate::pipeline::spec::parse_seeds(spec).map_err(bad_input)?,
         None => cur.seeds.clone(),
     };
+    // Default jobs: jobs x threads <= cores.
+    let jobs = a.jobs.unwrap_or_else(|| {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let threads = cur
+            .stages
+            .iter()
+            .filter_map(|s| match &s.kind {
+                crate::pipeline::spec::StageKind::Train { train, .. } => Some(train.threads),
+                _ => None,
+            })
+            .max()
+            .unwrap_or(1);
+        (cores / threads.max(1)).max(1)
+    });
+    if jobs == 0 {
+        return Err(bad_input("--jobs 0: run at least one stage at a time"));
+    }
     let opts = RunOptions {
         dry_run: a.dry_run,
         force: a.force.clone(),
         only: a.only.clone(),
         from: a.from_stage.clone(),
-        jobs: a.jobs,
+        jobs,
         keep_going: a.keep_going,
         root: a.checkpoints.clone(),
         multi: None,
@@ -544,7 +561,7 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
             multi: Some(multi),
             ..opts.clone()
         };
-        let jobs = if a.dry_run { 1 } else { a.jobs.max(1) };
+        let jobs = if a.dry_run { 1 } else { jobs };
         let queue = std::sync::Mutex::new(curs.iter().rev().collect::<Vec<_>>());
         let results = std::sync::Mutex::new(Vec::new());
         std::thread::scope(|scope| {

@@ -147,3 +147,56 @@ fn bad_seed_lists_are_refused() {
         assert_eq!(code, 2, "--seeds {s}: {out}");
     }
 }
+
+/// Stages that finish at the same moment (independent branches, `--jobs 4`) all land in
+/// the lock, which stays valid JSON: entries are recorded under one mutex and each write
+/// is atomic (temp file + rename).
+#[test]
+fn the_lock_stays_consistent_when_jobs_finish_together() {
+    let mut yaml = String::from(
+        "name: many\nhand: gripper\nseed: 5\ndefaults:\n  agent: {hidden: [8], batch: 4, learning_starts: 5, replay: {capacity: 500}}\n  task: {object: sphere, start_height: 0.15, goal_height: 0.26, steps: 10}\nstages:\n",
+    );
+    for i in 0..6 {
+        yaml.push_str(&format!(
+            "  b{i}:\n    fingers: [claw_left]\n    train: {{episodes: 2, threads: 1, envs: 1}}\n"
+        ));
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("many.yaml");
+    std::fs::write(&file, yaml).unwrap();
+    let ck = dir.path().join("ck");
+    for _ in 0..3 {
+        let (code, out) = cli(&[
+            "run",
+            file.to_str().unwrap(),
+            "--checkpoints",
+            ck.to_str().unwrap(),
+            "--jobs",
+            "4",
+            "--force",
+            "b0",
+            "--force",
+            "b1",
+            "--force",
+            "b2",
+            "--force",
+            "b3",
+        ]);
+        assert_eq!(code, 0, "{out}");
+        let lock = Lock::load(&ck.join("many/curriculum.lock")).unwrap();
+        assert_eq!(lock.stages.len(), 6, "every stage is recorded");
+        for (name, e) in &lock.stages {
+            assert_eq!(
+                e.checkpoint_hash.as_deref(),
+                Some(
+                    curriculum::checkpoint::file_hash(
+                        &ck.join(format!("many/{name}/final.safetensors"))
+                    )
+                    .unwrap()
+                    .as_str()
+                ),
+                "{name}"
+            );
+        }
+    }
+}
