@@ -363,3 +363,25 @@ fn a_missing_weight_is_blamed_on_itself() {
     let t = expect_2(c, &["target.0.weight", "missing"]);
     assert!(!t.contains("`target.0.bias` is missing"), "{t}");
 }
+
+#[test]
+fn eval_names_what_does_not_fit_when_the_task_changes_the_layout() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut ck = gripper_ck(vec![8]);
+    // The stored task asks for 2 ops per actuator; the network has 3.
+    ck.meta.task = Some(
+        serde_json::json!({"object": "sphere", "start_height": 0.15, "goal_height": 0.26, "steps": 20, "ops": 2}),
+    );
+    let p = dir.path().join("ops.safetensors");
+    ck.save(&p, false).unwrap();
+    let mut c = bin();
+    c.args(["eval", p.to_str().unwrap(), "--episodes", "1"]);
+    let t = expect_2(
+        c,
+        &[
+            "does not fit",
+            "ops per actuator: checkpoint has 3, needed 2",
+        ],
+    );
+    assert!(!t.contains("ops or touch_only changed"), "{t}");
+}

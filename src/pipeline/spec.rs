@@ -556,11 +556,20 @@ fn parse_with_seed(
             message: format!("nested more than {MAX_DEPTH} levels deep; a curriculum needs a few"),
         });
     }
-    let mut spec: FileSpec = serde_yaml::from_str(text).map_err(|e| yaml_error(file, &e))?;
+    // The text is scanned once into a YAML value; both typed views come from it. Only on
+    // an error is the text parsed again, for serde_yaml's line and column.
+    let value: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| yaml_error(file, &e))?;
+    let mut spec: FileSpec = match FileSpec::deserialize(value.clone()) {
+        Ok(s) => s,
+        Err(_) => serde_yaml::from_str::<FileSpec>(text).map_err(|e| yaml_error(file, &e))?,
+    };
     if let Some(s) = seed_override {
         spec.seed = s;
     }
-    let raw: RawFile = serde_yaml::from_str(text).map_err(|e| yaml_error(file, &e))?;
+    let raw: RawFile = match RawFile::deserialize(value) {
+        Ok(r) => r,
+        Err(_) => serde_yaml::from_str(text).map_err(|e| yaml_error(file, &e))?,
+    };
     if spec.stages.is_empty() {
         return Err(ctx.err(None, Some("stages"), "no stages"));
     }
