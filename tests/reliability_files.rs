@@ -309,6 +309,14 @@ fn dependency_and_graft_errors_blame_the_right_key() {
     let (code, t) = validate("after", yaml.as_bytes());
     assert_eq!(code, Some(2), "{t}");
     assert!(t.contains("key `after`"), "{t}");
+    // A cycle closed by an `after:` edge is blamed on `after`.
+    let yaml = TINY.replace(
+        "    fingers: [claw_left]\n    train: {episodes: 2}\n  two:",
+        "    fingers: [claw_left]\n    after: [two]\n    train: {episodes: 2}\n  two:",
+    );
+    let (code, t) = validate("after_cycle", yaml.as_bytes());
+    assert_eq!(code, Some(2), "{t}");
+    assert!(t.contains("cycle") && t.contains("key `after`"), "{t}");
     let yaml = TINY.replace(
         "    from: one\n    train: {episodes: 2}\n",
         "    graft: {from: one, remove: [claw_right]}\n",

@@ -746,11 +746,29 @@ fn parse_with_seed(
     // Cycles (over from/after/graft.from), naming every stage in the cycle.
     let graph = super::dag::Graph::new(&spec);
     if let Some(cycle) = graph.find_cycle() {
+        // The key of the first stage's edge into the cycle: its weights parent, its graft
+        // source, or an ordering-only `after`.
+        let first = spec.stages.get(&cycle[0]).expect("known stage");
+        let key = if first
+            .from
+            .as_ref()
+            .is_some_and(|f| cycle.contains(f.stage()))
+        {
+            "from"
+        } else if first
+            .graft
+            .as_ref()
+            .is_some_and(|g| cycle.contains(g.from.stage()))
+        {
+            "graft.from"
+        } else {
+            "after"
+        };
         return Err(SpecError {
             file: file.to_string(),
             line: ctx.find_line(&cycle[0], None).map(|l| l.to_string()),
             stage: Some(cycle[0].clone()),
-            key: Some("from".into()),
+            key: Some(key.into()),
             message: format!(
                 "cycle: {}",
                 cycle
