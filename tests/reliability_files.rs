@@ -393,3 +393,108 @@ fn eval_names_what_does_not_fit_when_the_task_changes_the_layout() {
     );
     assert!(!t.contains("ops or touch_only changed"), "{t}");
 }
+
+/// A full disk: on a small tmpfs filled to different levels, runs fail part way through
+/// writing (exit 1 or 2, never a panic), and every file left under its final name is
+/// whole: curve.svg ends its SVG, stage.yaml and the lock parse, checkpoints load.
+/// Needs root to mount a tmpfs; skipped with a message elsewhere.
+#[test]
+fn a_full_disk_never_leaves_a_half_written_file() {
+    let base = tempfile::tempdir().unwrap();
+    let mnt = base.path().join("small");
+    std::fs::create_dir(&mnt).unwrap();
+    let ok = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=4m", "tmpfs"])
+        .arg(&mnt)
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        eprintln!("SKIPPED: cannot mount a tmpfs here (needs root)");
+        return;
+    }
+    struct Unmount(PathBuf);
+    impl Drop for Unmount {
+        fn drop(&mut self) {
+            let _ = Command::new("umount").arg(&self.0).status();
+        }
+    }
+    let _guard = Unmount(mnt.clone());
+    let file = base.path().join("tiny.yaml");
+    std::fs::write(
+        &file,
+        TINY.replace(
+            "episodes: 2}",
+            "episodes: 3, eval: {every: 1, episodes: 1}}",
+        ),
+    )
+    .unwrap();
+    let mut failures = 0;
+    for headroom_kb in (0..400).step_by(25) {
+        let _ = std::fs::remove_dir_all(mnt.join("ck"));
+        let _ = std::fs::remove_file(mnt.join("filler"));
+        let free = {
+            let out = Command::new("df")
+                .args(["-B1", "--output=avail"])
+                .arg(&mnt)
+                .output()
+                .unwrap();
+            String::from_utf8_lossy(&out.stdout)
+                .lines()
+                .nth(1)
+                .unwrap()
+                .trim()
+                .parse::<u64>()
+                .unwrap()
+        };
+        let fill = free.saturating_sub(headroom_kb * 1024);
+        std::fs::write(mnt.join("filler"), vec![0u8; fill as usize]).ok();
+        let mut c = bin();
+        c.arg("run")
+            .arg(&file)
+            .arg("--checkpoints")
+            .arg(mnt.join("ck"));
+        let (code, t) = run(c, 60);
+        assert!(matches!(code, Some(0) | Some(1) | Some(2) | Some(3)), "{t}");
+        assert!(!t.contains("panicked"), "{t}");
+        failures += (code != Some(0)) as usize;
+        for entry in walk(&mnt.join("ck")) {
+            let name = entry.file_name().unwrap().to_string_lossy().into_owned();
+            if name.starts_with('.') {
+                continue; // temp files (removed on the next run when their PID is dead)
+            }
+            let bytes = std::fs::read(&entry).unwrap();
+            if name.ends_with(".svg") {
+                assert!(
+                    String::from_utf8_lossy(&bytes)
+                        .trim_end()
+                        .ends_with("</svg>"),
+                    "{name} half written"
+                );
+            } else if name == "curriculum.lock" {
+                serde_json::from_slice::<serde_json::Value>(&bytes)
+                    .unwrap_or_else(|e| panic!("lock: {e}"));
+            } else if name == "stage.yaml" {
+                serde_yaml::from_slice::<serde_yaml::Value>(&bytes)
+                    .unwrap_or_else(|e| panic!("stage.yaml: {e}"));
+            } else if name.ends_with(".safetensors") {
+                Checkpoint::load(&entry).unwrap_or_else(|e| panic!("{name}: {e}"));
+            }
+        }
+    }
+    assert!(failures > 0, "some fill level must make the run fail");
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                out.extend(walk(&p));
+            } else {
+                out.push(p);
+            }
+        }
+    }
+    out
+}
