@@ -161,6 +161,13 @@ fn bad_best_policy_keys_are_refused() {
             FILE.replace("eval: {every: 3, episodes: 2}", "until: {window: 10}"),
             "train.until",
         ),
+        (
+            FILE.replace(
+                "eval: {every: 3, episodes: 2}",
+                "eval: {every: 3, episodes: 2, placement_radius: .nan}",
+            ),
+            "train.eval.placement_radius",
+        ),
     ];
     for (yaml, want) in cases {
         let dir = tempfile::tempdir().unwrap();

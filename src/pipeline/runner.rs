@@ -922,7 +922,15 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
     // so every evaluation of the stage plays the same episodes (a fair comparison).
     let eval_seed = s.seed ^ 0x5eed_e7a1_0000_0001;
     let mut eval_envs = match &train.eval {
-        Some(_) => build_envs(hand, &s.fingers, task, train.envs, eval_seed, 0)?,
+        Some(ev) => {
+            // The stage's task, with the object moved up to `placement_radius` where the
+            // evaluation asks for it (a fixed task would give one trajectory 20 times).
+            let mut t = task.clone();
+            if let Some(r) = ev.placement_radius {
+                t.placement_radius = r;
+            }
+            build_envs(hand, &s.fingers, &t, train.envs, eval_seed, 0)?
+        }
         None => Vec::new(),
     };
     let pb = bar(sh, &s.name, train.episodes);

@@ -45,6 +45,11 @@ pub struct EvalSpec {
     /// Score an evaluation by its worst object (each shape must succeed), not the mean.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub per_object: bool,
+    /// Evaluate with the object placed up to this far (m) from its spot: on a task with no
+    /// randomness every greedy episode is the same trajectory, and this makes the
+    /// evaluation ask for a grasp that survives small errors.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub placement_radius: Option<f64>,
 }
 
 fn default_eval_episodes() -> u64 {
@@ -730,6 +735,14 @@ fn parse_with_seed(
                         "train.eval",
                         "`every` and `episodes` must be at least 1".into(),
                     ));
+                }
+                if let Some(r) = ev.placement_radius {
+                    if !(0.0..=0.5).contains(&r) {
+                        return Err(e(
+                            "train.eval.placement_radius",
+                            format!("must be in [0, 0.5] m (got {r})"),
+                        ));
+                    }
                 }
                 if ev.episodes > 100_000 {
                     return Err(e(
