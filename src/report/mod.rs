@@ -207,6 +207,9 @@ pub fn per_seed_table(reports: &[StageReport]) -> String {
         for sd in &seeds {
             let cell = match r.seeds.iter().find(|x| x.seed == *sd) {
                 None => "-".to_string(),
+                Some(x) if x.outcome.as_deref() == Some("incomplete") => {
+                    "incomplete (running or interrupted)".to_string()
+                }
                 Some(x) => format!(
                     "{}{}, {}, {:.0} s",
                     match (x.has_target, x.reached_at) {
