@@ -611,7 +611,14 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
     if let Some(s) = &report.interrupted {
         return Err(anyhow::Error::new(Exit {
             code: 130,
-            message: format!("interrupted during stage `{s}`; its latest.safetensors is saved. Resume with: curriculum run {}", a.file.display()),
+            message: format!(
+                "interrupted during stage `{s}`; its latest.safetensors is saved. Resume with the same command: curriculum {}",
+                std::env::args()
+                    .skip(1)
+                    .map(|x| if x.contains(' ') { format!("'{x}'") } else { x })
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            ),
         }));
     }
     if a.dry_run {
