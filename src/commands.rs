@@ -181,7 +181,7 @@ fn compare(
                 (la.clone(), crate::report::curve_band(&ra, 5)),
                 (lb.clone(), crate::report::curve_band(&rb, 5)),
             ],
-            &format!("{la} vs {lb}: training success, IQM over seeds with 95% CI"),
+            &format!("{la} vs {lb} (IQM, 95% CI)"),
             p,
         )?;
     }
