@@ -118,7 +118,12 @@ pub fn bench_env(seconds: f64, threads: usize) -> anyhow::Result<Vec<Figure>> {
 /// End-to-end agent steps/s with learning on the MPL E8 task (thumb + index, cube),
 /// for each hidden-size list: k envs on threads, batched acting, prioritised replay,
 /// one update every 4 steps, from the first step (learning_starts = batch).
-pub fn bench_e2e(seconds: f64, hiddens: &[Vec<usize>], envs: usize) -> anyhow::Result<Vec<Figure>> {
+pub fn bench_e2e(
+    seconds: f64,
+    hiddens: &[Vec<usize>],
+    envs: usize,
+    mode: crate::agent::config::ActionMode,
+) -> anyhow::Result<Vec<Figure>> {
     use crate::agent::config::AgentConfig;
     use std::sync::atomic::{AtomicBool, Ordering};
     let hand = Hand::by_name("mpl")?;
@@ -131,6 +136,7 @@ pub fn bench_e2e(seconds: f64, hiddens: &[Vec<usize>], envs: usize) -> anyhow::R
         let cfg = AgentConfig {
             hidden: hidden.clone(),
             learning_starts: 64,
+            mode,
             ..AgentConfig::default()
         };
         let mut agent = crate::agent::Agent::new(cfg, layout, 1)?;
@@ -158,12 +164,17 @@ pub fn bench_e2e(seconds: f64, hiddens: &[Vec<usize>], envs: usize) -> anyhow::R
         })?;
         let c = agent.counters();
         let secs = t0.elapsed().as_secs_f64();
-        let sizes: Vec<String> = std::iter::once("15".to_string())
+        // The label's sizes come from the Layout, not fixed strings.
+        let l = agent.layout();
+        let sizes: Vec<String> = std::iter::once(l.n_inputs().to_string())
             .chain(hidden.iter().map(|h| h.to_string()))
-            .chain(std::iter::once("21".to_string()))
+            .chain(std::iter::once(l.n_outputs().to_string()))
             .collect();
         out.push(Figure {
-            name: format!("E8 end to end, net {}, {envs} envs", sizes.join("-")),
+            name: format!(
+                "E8 end to end, net {}, {envs} envs, {mode:?}",
+                sizes.join("-")
+            ),
             value: c.steps as f64 / secs,
             unit: "agent steps/s",
         });

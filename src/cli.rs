@@ -93,15 +93,25 @@ pub enum Command {
         /// What to measure: env, agent, e2e (training on E8) or all.
         #[arg(default_value = "all")]
         what: String,
-        /// Seconds per measurement.
-        #[arg(long, default_value_t = 2.0)]
-        seconds: f64,
+        /// Seconds per measurement, exactly (default: 2 for env, 20 for e2e; 5 with --quick).
+        #[arg(long)]
+        seconds: Option<f64>,
         /// Threads for batched env stepping.
         #[arg(long, default_value_t = 2)]
         threads: usize,
         /// Fewer repetitions (rough figures, fast).
         #[arg(long)]
         quick: bool,
+        /// e2e: hidden sizes to measure, e.g. `--hidden 256,256` (repeatable; default
+        /// 1024,1024 and 256,256).
+        #[arg(long)]
+        hidden: Vec<String>,
+        /// e2e: envs stepped together.
+        #[arg(long, default_value_t = 2)]
+        envs: usize,
+        /// e2e: action mode, single or simultaneous.
+        #[arg(long, default_value = "single")]
+        mode: String,
     },
 }
 

@@ -135,7 +135,10 @@ curves: {}/<stage>.svg",
             seconds,
             threads,
             quick,
-        } => bench(&what, seconds, threads, quick),
+            hidden,
+            envs,
+            mode,
+        } => bench(&what, seconds, threads, quick, &hidden, envs, &mode),
     }
 }
 
@@ -291,7 +294,49 @@ fn print_model(m: &Model) {
     );
 }
 
-fn bench(what: &str, seconds: f64, threads: usize, quick: bool) -> anyhow::Result<i32> {
+fn bench(
+    what: &str,
+    seconds: Option<f64>,
+    threads: usize,
+    quick: bool,
+    hidden: &[String],
+    envs: usize,
+    mode: &str,
+) -> anyhow::Result<i32> {
+    if let Some(s) = seconds {
+        if !(s > 0.0 && s <= 3600.0) {
+            return Err(bad_input(format!("--seconds {s}: must be in (0, 3600]")));
+        }
+    }
+    if !(1..=64).contains(&envs) {
+        return Err(bad_input(format!("--envs {envs}: must be in 1..=64")));
+    }
+    let mode: crate::agent::config::ActionMode =
+        parse_choice("--mode", "mode", mode, "single, simultaneous")?;
+    let hiddens: Vec<Vec<usize>> = if hidden.is_empty() {
+        vec![vec![1024, 1024], vec![256, 256]]
+    } else {
+        hidden
+            .iter()
+            .map(|h| {
+                h.split(',')
+                    .map(|x| {
+                        x.trim()
+                            .parse::<usize>()
+                            .ok()
+                            .filter(|&v| (1..=crate::agent::config::MAX_HIDDEN).contains(&v))
+                    })
+                    .collect::<Option<Vec<usize>>>()
+                    .filter(|v| !v.is_empty())
+                    .ok_or_else(|| {
+                        bad_input(format!(
+                            "--hidden {h}: sizes separated by commas, each 1..={}",
+                            crate::agent::config::MAX_HIDDEN
+                        ))
+                    })
+            })
+            .collect::<anyhow::Result<_>>()?
+    };
     println!(
         "curriculum bench {what}: {} cores available, MuJoCo {}",
         std::thread::available_parallelism()
@@ -300,7 +345,7 @@ fn bench(what: &str, seconds: f64, threads: usize, quick: bool) -> anyhow::Resul
         crate::mujoco::version_string()
     );
     if what == "env" || what == "all" {
-        for f in crate::bench::bench_env(seconds, threads)? {
+        for f in crate::bench::bench_env(seconds.unwrap_or(2.0), threads)? {
             println!("{f}");
         }
     }
@@ -316,12 +361,9 @@ fn bench(what: &str, seconds: f64, threads: usize, quick: bool) -> anyhow::Resul
         }
     }
     if what == "e2e" || what == "all" {
-        let hiddens = vec![vec![1024, 1024], vec![256, 256]];
-        for f in crate::bench::bench_e2e(
-            seconds.max(5.0) * if quick { 1.0 } else { 4.0 },
-            &hiddens,
-            2,
-        )? {
+        // `--seconds` is exactly the time per network.
+        let secs = seconds.unwrap_or(if quick { 5.0 } else { 20.0 });
+        for f in crate::bench::bench_e2e(secs, &hiddens, envs, mode)? {
             println!("{f}");
         }
     }
@@ -518,6 +560,21 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
     });
     if jobs == 0 {
         return Err(bad_input("--jobs 0: run at least one stage at a time"));
+    }
+    // The matmul pool (rayon's, under dfdx/gemm) follows the stages' `threads` rather than
+    // every core of a larger machine; RAYON_NUM_THREADS, if set, wins.
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        let threads = cur
+            .stages
+            .iter()
+            .filter_map(|s| match &s.kind {
+                crate::pipeline::spec::StageKind::Train { train, .. } => Some(train.threads),
+                _ => None,
+            })
+            .max()
+            .unwrap_or(1);
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        std::env::set_var("RAYON_NUM_THREADS", threads.clamp(1, cores).to_string());
     }
     let opts = RunOptions {
         dry_run: a.dry_run,
