@@ -545,36 +545,16 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
         None => cur.seeds.clone(),
     };
     // Default jobs: jobs x threads <= cores.
-    let jobs = a.jobs.unwrap_or_else(|| {
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let threads = cur
-            .stages
-            .iter()
-            .filter_map(|s| match &s.kind {
-                crate::pipeline::spec::StageKind::Train { train, .. } => Some(train.threads),
-                _ => None,
-            })
-            .max()
-            .unwrap_or(1);
-        (cores / threads.max(1)).max(1)
-    });
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = cur.max_threads();
+    let jobs = a.jobs.unwrap_or((cores / threads).max(1));
     if jobs == 0 {
         return Err(bad_input("--jobs 0: run at least one stage at a time"));
     }
     // The matmul pool (rayon's, under dfdx/gemm) follows the stages' `threads` rather than
     // every core of a larger machine; RAYON_NUM_THREADS, if set, wins.
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
-        let threads = cur
-            .stages
-            .iter()
-            .filter_map(|s| match &s.kind {
-                crate::pipeline::spec::StageKind::Train { train, .. } => Some(train.threads),
-                _ => None,
-            })
-            .max()
-            .unwrap_or(1);
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        std::env::set_var("RAYON_NUM_THREADS", threads.clamp(1, cores).to_string());
+        std::env::set_var("RAYON_NUM_THREADS", threads.min(cores).to_string());
     }
     let opts = RunOptions {
         dry_run: a.dry_run,

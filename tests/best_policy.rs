@@ -1,6 +1,7 @@
 //! Stages keep their best policy (issue 10): periodic greedy evaluation recorded in
 //! metrics.csv, `best.safetensors`, `until: {greedy_success}`, and children that start
 //! from the parent's best unless `from: {stage, checkpoint: final}` says otherwise.
+mod common;
 use curriculum::checkpoint::{file_hash, Checkpoint};
 use curriculum::pipeline::lock::{Lock, Outcome};
 use std::path::Path;
@@ -26,21 +27,12 @@ stages:
 "#;
 
 fn run(file: &Path, ck: &Path) -> (i32, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_curriculum"))
-        .arg("run")
-        .arg(file)
-        .arg("--checkpoints")
-        .arg(ck)
-        .output()
-        .unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&o.stdout),
-            String::from_utf8_lossy(&o.stderr)
-        ),
-    )
+    common::cli(&[
+        "run",
+        file.to_str().unwrap(),
+        "--checkpoints",
+        ck.to_str().unwrap(),
+    ])
 }
 
 #[test]

@@ -1,37 +1,19 @@
 //! Reliability (issue 11): crafted checkpoints, hostile names and paths, `--force`, and
 //! messages that name the right thing. Every probe exits 2 with a clear message, and no
 //! file is destroyed.
+mod common;
 use curriculum::checkpoint::{Checkpoint, Metadata};
 use curriculum::hand::{Hand, ObsOptions};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_curriculum"))
 }
 
-/// Run with a deadline: a hang fails the test instead of the suite.
-fn run(mut c: Command, secs: u64) -> (Option<i32>, String) {
-    c.stdout(Stdio::piped()).stderr(Stdio::piped());
-    let mut child = c.spawn().unwrap();
-    let t0 = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if t0.elapsed() > Duration::from_secs(secs) {
-            child.kill().ok();
-            panic!("hung for {secs} s: {c:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let o: Output = child.wait_with_output().unwrap();
-    (
-        o.status.code(),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&o.stdout),
-            String::from_utf8_lossy(&o.stderr)
-        ),
-    )
+fn run(c: Command, secs: u64) -> (Option<i32>, String) {
+    common::run_deadline(c, secs)
 }
 
 fn gripper_ck(hidden: Vec<usize>) -> Checkpoint {

@@ -1,9 +1,10 @@
 //! Seeds as a dimension (issue 12): `seeds:` / `--seeds` run every stage once per seed
 //! under `seed-<n>/`, `--jobs` seeds at a time; seeds differ, a seed reproduces exactly;
 //! `report` gives IQM and bootstrap CIs and a band plot; `compare` gives a verdict.
+mod common;
+use common::cli;
 use curriculum::pipeline::lock::Lock;
 use std::path::Path;
-use std::process::Command;
 
 const FILE: &str = r#"name: seeded
 hand: gripper
@@ -20,21 +21,6 @@ stages:
     from: one
     train: {episodes: 3}
 "#;
-
-fn cli(args: &[&str]) -> (i32, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_curriculum"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&o.stdout),
-            String::from_utf8_lossy(&o.stderr)
-        ),
-    )
-}
 
 fn metrics(ck: &Path, seed: &str, stage: &str) -> String {
     std::fs::read_to_string(ck.join(format!("seeded/{seed}/{stage}/metrics.csv"))).unwrap()

@@ -1065,6 +1065,19 @@ pub fn parse_seeds(spec: &str) -> Result<Vec<u64>, String> {
 }
 
 impl Curriculum {
+    /// The largest `threads` of its train stages (at least 1).
+    pub fn max_threads(&self) -> usize {
+        self.stages
+            .iter()
+            .filter_map(|s| match &s.kind {
+                StageKind::Train { train, .. } => Some(train.threads),
+                StageKind::Graft(_) => None,
+            })
+            .max()
+            .unwrap_or(1)
+            .max(1)
+    }
+
     /// This curriculum for one seed of a multi-seed run (stage seeds derive from it; the
     /// stages live under `seed-<n>/`).
     pub fn for_seed(&self, seed: u64) -> Result<Curriculum, SpecError> {

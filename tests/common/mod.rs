@@ -87,3 +87,47 @@ pub fn descend_close_lift_rewarded(
         }
     }
 }
+
+/// Run the binary with `args`; (exit code, stdout + stderr).
+pub fn cli(args: &[&str]) -> (i32, String) {
+    let (code, text) = run_deadline(
+        {
+            let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_curriculum"));
+            c.args(args);
+            c
+        },
+        600,
+    );
+    (code.unwrap_or(-1), text)
+}
+
+/// Run a command with a deadline, so that a hang fails the test instead of the suite;
+/// (exit code, stdout + stderr).
+pub fn run_deadline(mut c: std::process::Command, secs: u64) -> (Option<i32>, String) {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    c.stdout(Stdio::piped()).stderr(Stdio::piped());
+    let mut child = c.spawn().expect("spawn");
+    let t0 = Instant::now();
+    while child.try_wait().expect("wait").is_none() {
+        if t0.elapsed() > Duration::from_secs(secs) {
+            child.kill().ok();
+            let o = child.wait_with_output().expect("output");
+            panic!(
+                "hung for {secs} s: {c:?}\n{}{}",
+                String::from_utf8_lossy(&o.stdout),
+                String::from_utf8_lossy(&o.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let o = child.wait_with_output().expect("output");
+    (
+        o.status.code(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        ),
+    )
+}
