@@ -197,6 +197,7 @@ pub fn inspect_dir(dir: &Path, json: bool) -> anyhow::Result<i32> {
         "status",
         "episodes",
         "success",
+        "best greedy",
         "reached",
         "steps",
         "time",
@@ -215,7 +216,11 @@ pub fn inspect_dir(dir: &Path, json: bool) -> anyhow::Result<i32> {
             .and_then(|t| serde_yaml::from_str(&t).ok());
         let parent = yaml
             .as_ref()
-            .and_then(|s| s.parent.clone())
+            .and_then(|s| {
+                s.parent
+                    .clone()
+                    .map(|p| format!("{p}/{}", s.parent_checkpoint.name()))
+            })
             .unwrap_or_else(|| "-".into());
         let fingers = meta
             .as_ref()
@@ -238,6 +243,10 @@ pub fn inspect_dir(dir: &Path, json: bool) -> anyhow::Result<i32> {
             e.success_rate
                 .map(|r| format!("{:.1}%", 100.0 * r))
                 .unwrap_or_else(|| "-".into()),
+            match (e.greedy_success, e.best_episode) {
+                (Some(g), Some(at)) => format!("{:.0}% @{at}", 100.0 * g),
+                _ => "-".into(),
+            },
             e.reached_at
                 .map(|r| r.to_string())
                 .unwrap_or_else(|| "-".into()),
