@@ -34,6 +34,12 @@ fn kind(s: &super::spec::Stage) -> String {
             }
             if let Some(ev) = &train.eval {
                 let _ = write!(k, "; eval {} ep every {}", ev.episodes, ev.every);
+                if ev.per_object {
+                    k.push_str(", per object");
+                }
+                if let Some(r) = ev.placement_radius {
+                    let _ = write!(k, ", moved <= {r} m");
+                }
             }
             if let Some(n) = loader_graft_note(s) {
                 let _ = write!(k, "; {n}");
