@@ -33,7 +33,9 @@ defaults:
 stages:
   e8_two_finger:
     fingers: [thumb, index]
-    train: {episodes: 3000, eval: {every: 50, episodes: 20}, until: {greedy_success: 0.95}, checkpoint_every: 50}
+    # Evaluated with the cube moved up to 5 mm: on the fixed task every greedy episode is
+    # the same trajectory, and a net that passes it can fail 5 mm away (docs/results.md).
+    train: {episodes: 3000, eval: {every: 50, episodes: 20, placement_radius: 0.005}, until: {greedy_success: 0.9}, checkpoint_every: 50}
   e9_random_height:
     from: e8_two_finger
     task: {start_height: [0.1, 0.3]}
