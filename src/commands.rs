@@ -81,12 +81,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             json,
         } => {
             let cur = load_curriculum(&file, None)?;
-            let seeds = seeds
-                .as_deref()
-                .map(crate::pipeline::spec::parse_seeds)
-                .transpose()
-                .map_err(bad_input)?
-                .unwrap_or_default();
+            let seeds = seeds_flag(seeds.as_deref())?.unwrap_or_default();
             let (reports, dir) = crate::report::report(&cur, &checkpoints, &seeds)?;
             if reports.is_empty() {
                 return Err(bad_input(format!(
@@ -142,6 +137,13 @@ curves: {}/<stage>.svg",
     }
 }
 
+/// A `--seeds` flag (`1-5`, `1,4,9`), if given; a bad list is exit 2.
+fn seeds_flag(spec: Option<&str>) -> anyhow::Result<Option<Vec<u64>>> {
+    spec.map(crate::pipeline::spec::parse_seeds)
+        .transpose()
+        .map_err(bad_input)
+}
+
 /// `compare A B`: A and B are `FILE:STAGE`.
 fn compare(
     a: &str,
@@ -153,11 +155,7 @@ fn compare(
     json: bool,
 ) -> anyhow::Result<i32> {
     let metric = crate::report::Metric::parse(metric).map_err(bad_input)?;
-    let seeds = seeds
-        .map(crate::pipeline::spec::parse_seeds)
-        .transpose()
-        .map_err(bad_input)?
-        .unwrap_or_default();
+    let seeds = seeds_flag(seeds)?.unwrap_or_default();
     let side = |spec: &str| -> anyhow::Result<(String, Vec<crate::report::SeedResult>)> {
         let (file, stage) = spec.rsplit_once(':').ok_or_else(|| {
             bad_input(format!(
@@ -540,10 +538,7 @@ fn load_curriculum(
 fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
     use crate::pipeline::runner::{run, RunOptions, RunReport};
     let cur = load_curriculum(&a.file, a.seed)?;
-    let seeds: Vec<u64> = match &a.seeds {
-        Some(spec) => crate::pipeline::spec::parse_seeds(spec).map_err(bad_input)?,
-        None => cur.seeds.clone(),
-    };
+    let seeds = seeds_flag(a.seeds.as_deref())?.unwrap_or_else(|| cur.seeds.clone());
     // Default jobs: jobs x threads <= cores.
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = cur.max_threads();

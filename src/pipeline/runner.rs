@@ -533,16 +533,7 @@ impl RunGuard {
                     return Ok(RunGuard { path });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    let text = std::fs::read_to_string(&path).unwrap_or_default();
-                    let mut it = text.split_whitespace();
-                    let pid = it.next().unwrap_or_default().to_string();
-                    let started = it.next().map(String::from);
-                    // The PID is alive and, where the file recorded it, started at the same
-                    // time (a reused PID after a SIGKILL is another process).
-                    let alive = !pid.is_empty()
-                        && Path::new(&format!("/proc/{pid}")).exists()
-                        && started.is_none_or(|s| process_start(&pid).as_deref() == Some(&s));
-                    if alive {
+                    if let Some(pid) = live_holder(&path) {
                         return Err(crate::commands::bad_input(format!(
                             "{}: another `curriculum run` (pid {pid}) is training this curriculum; wait for it or stop it",
                             dir.display()
@@ -558,6 +549,18 @@ impl RunGuard {
             path.display()
         ))
     }
+}
+
+/// The PID in a `.run.pid` file if that process is alive and, where the file recorded
+/// it, started at the same time (a reused PID after a SIGKILL is another process).
+fn live_holder(path: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let mut it = text.split_whitespace();
+    let pid = it.next()?.to_string();
+    let started = it.next();
+    let alive = Path::new(&format!("/proc/{pid}")).exists()
+        && started.is_none_or(|s| process_start(&pid).as_deref() == Some(s));
+    alive.then_some(pid)
 }
 
 /// A process's start time (clock ticks since boot, field 22 of /proc/PID/stat).
@@ -1295,10 +1298,7 @@ pub fn loader_graft_note(s: &Stage) -> Option<String> {
 
 /// A run holds this curriculum folder now (its `.run.pid` names a live process).
 pub fn run_active(dir: &Path) -> bool {
-    std::fs::read_to_string(dir.join(".run.pid"))
-        .ok()
-        .and_then(|t| t.split_whitespace().next().map(String::from))
-        .is_some_and(|pid| Path::new(&format!("/proc/{pid}")).exists())
+    live_holder(&dir.join(".run.pid")).is_some()
 }
 
 /// Every stage's status over the seeds of a multi-seed curriculum, compactly

@@ -892,7 +892,8 @@ fn parse_with_seed(
                 let (k, msg) = m.split_once(": ").unwrap_or(("task", &m));
                 e(k, msg.to_string())
             })?;
-            if !task.preshape.is_empty() || task.start_height.hi() > 0.0 {
+            {
+                // Preshape joints and start heights are checked against the hand's model.
                 let m = model.get_or_insert_with(|| hand.load_model().map_err(|x| x.to_string()));
                 let m = m.as_ref().map_err(|x| e("hand", x.clone()))?;
                 for j in task.preshape.keys() {
