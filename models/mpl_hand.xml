@@ -24,6 +24,12 @@
     <geom contype="2" conaffinity="1" condim="6" friction="1 0.01 0.0005" solref="0.004 1" density="1000" rgba="0.75 0.75 0.78 1"/>
     <site type="box" rgba="1 0.2 0.2 0.25"/>
     <position kp="10"/>
+    <!-- Finger servos are torque-limited (0.25 N m): pressing `+` past contact squeezes with
+         a bounded force instead of popping a round object out of the pinch (the survey and
+         docs/results.md measure it). The wrist and the arm are not limited. -->
+    <default class="finger_servo">
+      <position forcelimited="true" forcerange="-0.25 0.25"/>
+    </default>
     <default class="flex">
       <joint axis="0 -1 0"/>
     </default>
@@ -205,16 +211,16 @@
     <position name="A_wrist_PRO" joint="wrist_PRO" ctrlrange="-1.57 1.57"/>
     <position name="A_wrist_UDEV" joint="wrist_UDEV" ctrlrange="-0.26 0.79"/>
     <position name="A_wrist_FLEX" joint="wrist_FLEX" ctrlrange="-1 1"/>
-    <position name="A_thumb_ABD" joint="thumb_ABD" ctrlrange="0 2.1"/>
-    <position name="A_thumb_MCP" joint="thumb_MCP" ctrlrange="0 1"/>
-    <position name="A_thumb_PIP" joint="thumb_PIP" ctrlrange="0 1"/>
-    <position name="A_thumb_DIP" joint="thumb_DIP" ctrlrange="-0.82 1.3"/>
-    <position name="A_index_ABD" joint="index_ABD" ctrlrange="0 0.34"/>
-    <position name="A_index_MCP" joint="index_MCP" ctrlrange="0 1.6"/>
-    <position name="A_middle_MCP" joint="middle_MCP" ctrlrange="0 1.6"/>
-    <position name="A_ring_MCP" joint="ring_MCP" ctrlrange="0 1.6"/>
-    <position name="A_pinky_ABD" joint="pinky_ABD" ctrlrange="0 0.34"/>
-    <position name="A_pinky_MCP" joint="pinky_MCP" ctrlrange="0 1.6"/>
+    <position name="A_thumb_ABD" class="finger_servo" joint="thumb_ABD" ctrlrange="0 2.1"/>
+    <position name="A_thumb_MCP" class="finger_servo" joint="thumb_MCP" ctrlrange="0 1"/>
+    <position name="A_thumb_PIP" class="finger_servo" joint="thumb_PIP" ctrlrange="0 1"/>
+    <position name="A_thumb_DIP" class="finger_servo" joint="thumb_DIP" ctrlrange="-0.82 1.3"/>
+    <position name="A_index_ABD" class="finger_servo" joint="index_ABD" ctrlrange="0 0.34"/>
+    <position name="A_index_MCP" class="finger_servo" joint="index_MCP" ctrlrange="0 1.6"/>
+    <position name="A_middle_MCP" class="finger_servo" joint="middle_MCP" ctrlrange="0 1.6"/>
+    <position name="A_ring_MCP" class="finger_servo" joint="ring_MCP" ctrlrange="0 1.6"/>
+    <position name="A_pinky_ABD" class="finger_servo" joint="pinky_ABD" ctrlrange="0 0.34"/>
+    <position name="A_pinky_MCP" class="finger_servo" joint="pinky_MCP" ctrlrange="0 1.6"/>
   </actuator>
 
   <sensor>

@@ -174,3 +174,48 @@ fn scripted_pinch_lifts_every_shape_from_every_start_height() {
     }
     assert!(failures.is_empty(), "cells not lifted: {failures:?}");
 }
+
+/// Simultaneous mode closes every closer at once, and a learned policy keeps pressing `+`
+/// well past contact. Before the finger servos were torque-limited (0.25 N m), closing
+/// thumb and index together for 20 steps (1 rad of target each) popped the sphere out of
+/// the pinch from every start (0/12) and the ellipsoid from most (3/12); a bounded squeeze
+/// holds them. Descend to 0.09, close index_MCP, thumb_MCP and thumb_PIP together for
+/// `close` steps, lift: every shape, from every start height, for 12 and 20 steps.
+#[test]
+fn simultaneous_squeeze_past_contact_holds_every_shape() {
+    let mut failures = Vec::new();
+    for close in [12, 20] {
+        for shape in SHAPES {
+            let mut lifted = 0;
+            for start in HEIGHTS {
+                let t = task(shape, start, RewardKind::LiftDelta);
+                let mut e = env("mpl", &TWO, &t, 7);
+                let l = e.layout().clone();
+                let o = |s: &str| l.output_index(s).expect("output exists");
+                let closers = [o("A_index_MCP:+"), o("A_thumb_MCP:+"), o("A_thumb_PIP:+")];
+                let descend = ((start - 0.09) / 0.01).round() as usize;
+                let mut obs = vec![0.0; l.n_inputs()];
+                e.reset(&mut obs).expect("reset");
+                for step in 0..descend + close + LIFT_STEPS {
+                    let acts: Vec<usize> = if step < descend {
+                        vec![o("A_arm_z:-")]
+                    } else if step < descend + close {
+                        closers.to_vec()
+                    } else {
+                        vec![o("A_arm_z:+")]
+                    };
+                    let r = e.step(&acts, &mut obs).expect("step");
+                    if r.done() {
+                        lifted += r.success as usize;
+                        break;
+                    }
+                }
+            }
+            println!("close {close:2} x3 {:9}: {lifted}/{}", shape.name(), HEIGHTS.len());
+            if lifted < HEIGHTS.len() {
+                failures.push(format!("{} close {close}: {lifted}/5", shape.name()));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "dropped: {failures:?}");
+}
