@@ -22,6 +22,20 @@ pub enum Command {
     },
     /// Run every stage of a curriculum that is not up to date.
     Run(RunArgs),
+    /// Where each stage run of a curriculum is: done, queued, running, failed (with its
+    /// job id and log), from the lock files and, for Slurm jobs, squeue/scontrol/sacct.
+    Status {
+        file: PathBuf,
+        /// The seeds to show (default: the file's `seeds:`): `1-5`, `1,4,9`.
+        #[arg(long)]
+        seeds: Option<String>,
+        #[arg(long, default_value = "checkpoints")]
+        checkpoints: PathBuf,
+    },
+    /// One stage run, as a job of `run --executor slurm|processes` submits it (the task
+    /// index comes from SLURM_ARRAY_TASK_ID or CURRICULUM_TASK_INDEX).
+    #[command(hide = true)]
+    Job(JobArgs),
     /// Validate a curriculum file (nothing runs, nothing is written).
     Validate { file: PathBuf },
     /// The stage graph with each stage's status.
@@ -148,6 +162,49 @@ pub struct RunArgs {
     /// Where checkpoints are written.
     #[arg(long, default_value = "checkpoints")]
     pub checkpoints: PathBuf,
+    /// Where stage runs execute: `local` (in this process), `slurm` (one sbatch job per
+    /// stage run, arrays over seeds, dependencies along the DAG) or `processes` (the same
+    /// jobs as child processes on this machine).
+    #[arg(long, default_value = "local", value_parser = ["local", "slurm", "processes"])]
+    pub executor: String,
+    /// With --executor slurm: wait for the jobs and exit as a local run would (default:
+    /// return once they are submitted).
+    #[arg(long)]
+    pub wait: bool,
+    /// sbatch --partition (default: the file's `executor.slurm.partition`).
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// sbatch --time, e.g. 2:00:00.
+    #[arg(long)]
+    pub time: Option<String>,
+    /// sbatch --cpus-per-task (default: each stage's `threads`).
+    #[arg(long)]
+    pub cpus_per_task: Option<usize>,
+    /// sbatch --mem, e.g. 4G.
+    #[arg(long)]
+    pub mem: Option<String>,
+    /// Another sbatch argument, passed as it is (repeatable): --sbatch-arg=--qos=short.
+    #[arg(long = "sbatch-arg", allow_hyphen_values = true)]
+    pub sbatch_arg: Vec<String>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct JobArgs {
+    pub file: PathBuf,
+    #[arg(long)]
+    pub stage: String,
+    #[arg(long)]
+    pub checkpoints: PathBuf,
+    /// The seed list the task index points into.
+    #[arg(long)]
+    pub seeds: Option<String>,
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[arg(long)]
+    pub keep_going: bool,
+    /// Rerun the stage even when it is up to date.
+    #[arg(long)]
+    pub force: bool,
 }
 
 #[derive(Debug, clap::Args)]

@@ -1,6 +1,8 @@
 //! What each CLI command does (kept out of main.rs so it stays a few lines).
 use crate::checkpoint::{file_hash, Checkpoint};
-use crate::cli::{Cli, Command, EnvCommand, EvalArgs, GraftArgs, InspectArgs, RenderArgs, RunArgs};
+use crate::cli::{
+    Cli, Command, EnvCommand, EvalArgs, GraftArgs, InspectArgs, JobArgs, RenderArgs, RunArgs,
+};
 use crate::hand::Hand;
 use crate::mujoco::{Data, Model};
 use anyhow::Context;
@@ -29,6 +31,12 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             command: EnvCommand::Check { target },
         } => env_check(&target),
         Command::Run(a) => run_curriculum(&a),
+        Command::Job(a) => job(&a),
+        Command::Status {
+            file,
+            seeds,
+            checkpoints,
+        } => status(&file, seeds.as_deref(), &checkpoints),
         Command::Validate { file } => {
             let cur = load_curriculum(&file, None)?;
             println!(
@@ -560,7 +568,35 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
         keep_going: a.keep_going,
         root: a.checkpoints.clone(),
         multi: None,
+        job: false,
     };
+    if a.executor != "local" {
+        return run_with_executor(a, &cur, &seeds, &opts);
+    }
+    let slurm_only = [
+        ("--wait", a.wait),
+        ("--partition", a.partition.is_some()),
+        ("--time", a.time.is_some()),
+        ("--cpus-per-task", a.cpus_per_task.is_some()),
+        ("--mem", a.mem.is_some()),
+        ("--sbatch-arg", !a.sbatch_arg.is_empty()),
+    ];
+    if let Some((flag, _)) = slurm_only.iter().find(|(_, given)| *given) {
+        return Err(bad_input(format!(
+            "{flag} is for --executor slurm; this run trains here (--executor local)"
+        )));
+    }
+    if !a.dry_run {
+        // Never train here what Slurm jobs are training now.
+        let live = crate::pipeline::executor::live_slurm_jobs(&cur, &a.checkpoints);
+        if !live.is_empty() {
+            return Err(bad_input(format!(
+                "Slurm jobs are queued or running for this curriculum: {}; wait for them (`curriculum status {}`) or scancel them",
+                live.join(", "),
+                a.file.display()
+            )));
+        }
+    }
     println!(
         "curriculum {} ({}), checkpoints in {}{}",
         cur.name,
@@ -640,6 +676,16 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
         }
         all
     };
+    exit_of(&report, a.keep_going, a.dry_run)
+}
+
+/// The exit code of a finished run: 130 interrupted, 3 an `until` not met (without
+/// --keep-going), 0 otherwise.
+fn exit_of(
+    report: &crate::pipeline::runner::RunReport,
+    keep_going: bool,
+    dry_run: bool,
+) -> anyhow::Result<i32> {
     if let Some(s) = &report.interrupted {
         return Err(anyhow::Error::new(Exit {
             code: 130,
@@ -653,10 +699,10 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
             ),
         }));
     }
-    if a.dry_run {
+    if dry_run {
         return Ok(0);
     }
-    if !report.until_not_met.is_empty() && !a.keep_going {
+    if !report.until_not_met.is_empty() && !keep_going {
         let blocked = if report.blocked.is_empty() {
             String::new()
         } else {
@@ -675,6 +721,250 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
         report.trained.len(),
         report.up_to_date.len()
     );
+    Ok(0)
+}
+
+/// `run --executor slurm|processes`: every stage run a job of this binary.
+fn run_with_executor(
+    a: &RunArgs,
+    cur: &crate::pipeline::spec::Curriculum,
+    seeds: &[u64],
+    opts: &crate::pipeline::runner::RunOptions,
+) -> anyhow::Result<i32> {
+    use crate::pipeline::executor::{self, local::Processes, slurm, Executor, JobOptions, Target};
+    let curs = if seeds.is_empty() {
+        vec![cur.clone()]
+    } else {
+        seeds
+            .iter()
+            .map(|&s| cur.for_seed(s).map_err(bad_input))
+            .collect::<anyhow::Result<Vec<_>>>()?
+    };
+    let targets: Vec<Target> = curs
+        .iter()
+        .enumerate()
+        .map(|(i, c)| Target {
+            cur: c,
+            index: if seeds.is_empty() { 0 } else { i as u32 },
+        })
+        .collect();
+    let file = std::path::absolute(&a.file)
+        .map_err(|e| bad_input(format!("{}: {e}", a.file.display())))?;
+    let binary = match std::env::var_os("CURRICULUM_BIN") {
+        Some(b) => std::path::PathBuf::from(b),
+        None => std::env::current_exe()?,
+    };
+    let mut exec: Box<dyn Executor> = if a.executor == "slurm" {
+        let f = &cur.executor.slurm;
+        if a.cpus_per_task == Some(0) {
+            return Err(bad_input("--cpus-per-task 0: give at least 1"));
+        }
+        Box::new(slurm::Slurm::new(slurm::SlurmOptions {
+            partition: a.partition.clone().or(f.partition.clone()),
+            time: a.time.clone().or(f.time.clone()),
+            cpus_per_task: a.cpus_per_task.or(f.cpus_per_task),
+            mem: a.mem.clone().or(f.mem.clone()),
+            sbatch_args: f.sbatch_args.iter().chain(&a.sbatch_arg).cloned().collect(),
+        })?)
+    } else {
+        Box::new(Processes::new(opts.jobs))
+    };
+    println!(
+        "curriculum {} ({}), checkpoints in {}, executor {}{}",
+        cur.name,
+        a.file.display(),
+        crate::pipeline::runner::curriculum_dir(cur, &a.checkpoints).display(),
+        a.executor,
+        if seeds.is_empty() {
+            String::new()
+        } else {
+            format!(", seeds {seeds:?}")
+        }
+    );
+    let jo = JobOptions {
+        file,
+        seeds: seeds.to_vec(),
+        seed: a.seed,
+        binary,
+        wait: a.wait,
+    };
+    let sum = executor::run_distributed(&targets, opts, &jo, exec.as_mut())?;
+    if a.dry_run || !sum.waited {
+        return Ok(0);
+    }
+    if !sum.failed.is_empty() {
+        return Err(anyhow::anyhow!(
+            "{} stage run(s) did not finish:\n  {}{}",
+            sum.failed.len(),
+            sum.failed.join("\n  "),
+            if sum.trained.is_empty() {
+                String::new()
+            } else {
+                format!("\nfinished: {}", sum.trained.join(", "))
+            }
+        ));
+    }
+    if !sum.until_not_met.is_empty() && !a.keep_going {
+        return Err(anyhow::Error::new(Exit {
+            code: 3,
+            message: format!(
+                "stage run(s) {} did not reach their `until` success rate; their dependants were not run. Raise the budget, or pass --keep-going",
+                sum.until_not_met.join(", ")
+            ),
+        }));
+    }
+    println!(
+        "done: {} stage run(s) trained as jobs",
+        sum.trained.len()
+    );
+    Ok(0)
+}
+
+/// `curriculum job`: one stage run of a distributed run, through the same `runner::run`
+/// as a local run (`--only STAGE`).
+fn job(a: &JobArgs) -> anyhow::Result<i32> {
+    use crate::pipeline::runner::{run, RunOptions};
+    let cur = load_curriculum(&a.file, a.seed)?;
+    let index_var = ["SLURM_ARRAY_TASK_ID", "CURRICULUM_TASK_INDEX"]
+        .iter()
+        .find_map(|v| std::env::var(v).ok().map(|x| (*v, x)));
+    let index: usize = match &index_var {
+        Some((v, x)) => x
+            .trim()
+            .parse()
+            .map_err(|_| bad_input(format!("{v}={x}: not a task index")))?,
+        None => 0,
+    };
+    let cur = match seeds_flag(a.seeds.as_deref())? {
+        Some(list) => {
+            let seed = list.get(index).ok_or_else(|| {
+                bad_input(format!(
+                    "task index {index} is past the seed list {list:?} (--seeds)"
+                ))
+            })?;
+            cur.for_seed(*seed).map_err(bad_input)?
+        }
+        None => cur,
+    };
+    let Some(stage) = cur.stage(&a.stage) else {
+        return Err(bad_input(format!(
+            "{}: no stage `{}` (stages: {})",
+            a.file.display(),
+            a.stage,
+            cur.stage_names()
+        )));
+    };
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        let threads = match &stage.kind {
+            crate::pipeline::spec::StageKind::Train { train, .. } => train.threads,
+            crate::pipeline::spec::StageKind::Graft(_) => 1,
+        };
+        std::env::set_var("RAYON_NUM_THREADS", threads.to_string());
+    }
+    let host = std::env::var("SLURMD_NODENAME").unwrap_or_else(|_| {
+        std::fs::read_to_string("/proc/sys/kernel/hostname")
+            .map(|h| h.trim().to_string())
+            .unwrap_or_default()
+    });
+    println!(
+        "job: curriculum {} stage {}{} on {host}{}",
+        cur.name,
+        a.stage,
+        cur.seed_dir
+            .as_ref()
+            .map(|d| format!(" ({d})"))
+            .unwrap_or_default(),
+        std::env::var("SLURM_JOB_ID")
+            .map(|j| format!(" (slurm job {j})"))
+            .unwrap_or_default()
+    );
+    let opts = RunOptions {
+        only: Some(a.stage.clone()),
+        force: if a.force {
+            vec![a.stage.clone()]
+        } else {
+            Vec::new()
+        },
+        jobs: 1,
+        keep_going: a.keep_going,
+        root: a.checkpoints.clone(),
+        job: true,
+        ..Default::default()
+    };
+    let report = run(&cur, &opts)?;
+    if report.blocked.contains(&a.stage) {
+        return Err(anyhow::Error::new(Exit {
+            code: 3,
+            message: format!(
+                "stage `{}` is blocked: a parent did not reach its `until`",
+                a.stage
+            ),
+        }));
+    }
+    exit_of(&report, a.keep_going, false)
+}
+
+/// `curriculum status`.
+fn status(file: &Path, seeds: Option<&str>, root: &Path) -> anyhow::Result<i32> {
+    use crate::pipeline::executor::{self, slurm::Slurm, Executor, Target};
+    let cur = load_curriculum(file, None)?;
+    let seeds = seeds_flag(seeds)?.unwrap_or_else(|| cur.seeds.clone());
+    let curs = if seeds.is_empty() {
+        vec![cur.clone()]
+    } else {
+        seeds
+            .iter()
+            .map(|&s| cur.for_seed(s).map_err(bad_input))
+            .collect::<anyhow::Result<Vec<_>>>()?
+    };
+    let targets: Vec<Target> = curs
+        .iter()
+        .enumerate()
+        .map(|(i, c)| Target {
+            cur: c,
+            index: i as u32,
+        })
+        .collect();
+    let mut slurm = Slurm::new(Default::default()).ok();
+    let (rows, note) = executor::status(
+        &targets,
+        root,
+        slurm.as_mut().map(|s| s as &mut dyn Executor),
+    )?;
+    println!(
+        "curriculum {} ({}), checkpoints in {}",
+        cur.name,
+        file.display(),
+        root.join(&cur.name).display()
+    );
+    let mut t = crate::inspect::Table::new(&["stage run", "state", "job", "", "log"]);
+    let mut counts: std::collections::BTreeMap<String, usize> = Default::default();
+    for r in &rows {
+        *counts.entry(r.state.clone()).or_default() += 1;
+        let show_log = !matches!(r.state.as_str(), "done" | "until not met");
+        t.row(vec![
+            r.name.clone(),
+            r.state.clone(),
+            r.job.clone().unwrap_or_else(|| "-".into()),
+            r.detail.clone(),
+            match (&r.log, show_log) {
+                (Some(l), true) => l.display().to_string(),
+                _ => String::new(),
+            },
+        ]);
+    }
+    println!("{}", t.render("  "));
+    println!(
+        "{}",
+        counts
+            .iter()
+            .map(|(k, v)| format!("{v} {k}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if let Some(n) = note {
+        println!("note: {n}");
+    }
     Ok(0)
 }
 

@@ -1,5 +1,12 @@
 //! `checkpoints/<curriculum>/curriculum.lock`: what each stage was built from and how it
 //! ended. JSON, written atomically.
+//!
+//! Several processes may finish stages of one curriculum folder at the same time (Slurm
+//! jobs of parallel branches, on several machines that share the folder). Each change
+//! is therefore read-modify-write under an exclusive `flock` on `.curriculum.lock.flock`
+//! beside the lock: the entry is merged into the lock as it is on disk now, never into a
+//! copy read when the process started. Readers need no lock (the file is replaced by an
+//! atomic rename).
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -81,9 +88,62 @@ impl Lock {
         })
     }
 
+    /// Record one stage's entry: under the file lock, re-read the lock, insert the entry,
+    /// write it back atomically. Returns the lock as written.
+    pub fn record(
+        path: &Path,
+        curriculum: &str,
+        format_version: u32,
+        stage: &str,
+        entry: Entry,
+    ) -> anyhow::Result<Lock> {
+        let _held = FileLock::exclusive(path)?;
+        let mut lock = Lock::load(path)?;
+        lock.curriculum = curriculum.to_string();
+        lock.format_version = format_version;
+        lock.stages.insert(stage.to_string(), entry);
+        lock.save(path)?;
+        Ok(lock)
+    }
+
     pub fn save(&self, path: &Path) -> anyhow::Result<()> {
         let text = serde_json::to_string_pretty(self)?;
         crate::checkpoint::write_atomic(path, text.as_bytes(), true)?;
         Ok(())
+    }
+}
+
+/// An exclusive `flock` on `.<lock name>.flock` beside a lock file, released on drop.
+/// (`flock` also holds on NFS, where Linux maps it to a byte-range lock.)
+struct FileLock {
+    file: std::fs::File,
+}
+
+impl FileLock {
+    fn exclusive(lock_path: &Path) -> anyhow::Result<FileLock> {
+        use fs2::FileExt;
+        let name = lock_path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let dir = lock_path.parent().unwrap_or(Path::new("."));
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow::anyhow!("{}: cannot create it: {e}", dir.display()))?;
+        let path = dir.join(format!(".{name}.flock"));
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(|e| anyhow::anyhow!("{}: cannot open the lock's lock: {e}", path.display()))?;
+        file.lock_exclusive()
+            .map_err(|e| anyhow::anyhow!("{}: flock failed: {e}", path.display()))?;
+        Ok(FileLock { file })
+    }
+}
+
+impl Drop for FileLock {
+    fn drop(&mut self) {
+        let _ = fs2::FileExt::unlock(&self.file);
     }
 }

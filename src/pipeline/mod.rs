@@ -1,6 +1,7 @@
 //! The curriculum pipeline: spec (YAML), DAG, runner, lock file.
 pub mod dag;
 pub mod eval;
+pub mod executor;
 pub mod lock;
 pub mod nets;
 pub mod runner;

@@ -58,6 +58,11 @@ pub struct RunOptions {
     pub root: PathBuf,
     /// A progress display shared by concurrent runs (seeds); None: the run makes its own.
     pub multi: Option<MultiProgress>,
+    /// This process is one job of a distributed run (`curriculum job`, e.g. under Slurm):
+    /// other jobs train other stages of the same folder at the same time, maybe on other
+    /// machines. So no `.run.pid` guard over the folder, and only the selected stage's
+    /// own stale temp files are removed (a PID from another machine means nothing here).
+    pub job: bool,
 }
 
 /// Why a stage would run.
@@ -316,12 +321,13 @@ impl Shared<'_> {
     fn tag(&self, stage: &str) -> String {
         sh_tag(self.cur, stage)
     }
+    /// Merge a stage's entry into the lock file on disk (under its file lock: other
+    /// processes may be recording other stages), and into this run's copy.
     fn record(&self, name: &str, e: Entry) -> anyhow::Result<()> {
         let mut l = self.lock.lock().expect("lock mutex");
-        l.curriculum = self.cur.name.clone();
-        l.format_version = FORMAT_VERSION;
-        l.stages.insert(name.to_string(), e);
-        l.save(&self.lock_path)
+        let written = Lock::record(&self.lock_path, &self.cur.name, FORMAT_VERSION, name, e)?;
+        *l = written;
+        Ok(())
     }
 }
 
@@ -379,8 +385,16 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
             cdir.display()
         ))
     })?;
-    let _guard = RunGuard::acquire(&cdir)?;
-    remove_stale_temp_files(&cdir);
+    let _guard = if opts.job {
+        for p in &to_run {
+            remove_stale_temp_files(&stage_dir(cur, &opts.root, &p.name));
+        }
+        None
+    } else {
+        let g = RunGuard::acquire(&cdir)?;
+        remove_stale_temp_files(&cdir);
+        Some(g)
+    };
     install_interrupt_handler();
     let shared = Shared {
         cur,
@@ -513,12 +527,12 @@ fn sh_tag(cur: &Curriculum, stage: &str) -> String {
 
 /// One `run` per curriculum folder at a time: `<dir>/.run.pid` is created exclusively and
 /// removed when the run ends. A file left by a process that no longer exists is taken over.
-struct RunGuard {
+pub struct RunGuard {
     path: PathBuf,
 }
 
 impl RunGuard {
-    fn acquire(dir: &Path) -> anyhow::Result<RunGuard> {
+    pub fn acquire(dir: &Path) -> anyhow::Result<RunGuard> {
         let path = dir.join(".run.pid");
         for _ in 0..2 {
             match std::fs::OpenOptions::new()

@@ -211,7 +211,40 @@ pub struct FileSpec {
     pub seeds: Option<Vec<u64>>,
     #[serde(default)]
     pub defaults: Defaults,
+    /// Defaults for where the stages run (`run --executor slurm`); flags override them.
+    /// Not part of any fingerprint: where a stage ran does not change what it is.
+    #[serde(default)]
+    pub executor: ExecutorSpec,
     pub stages: crate::hand::indexmap_lite::OrderedMap<StageSpec>,
+}
+
+/// `executor:` in a curriculum file.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExecutorSpec {
+    #[serde(default)]
+    pub slurm: SlurmSpec,
+}
+
+/// `executor: {slurm: {...}}`: sbatch options for every stage run of the file.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlurmSpec {
+    /// `--partition`.
+    #[serde(default)]
+    pub partition: Option<String>,
+    /// `--time`, in Slurm's form (`90`, `2:00:00`, `1-12:00:00`).
+    #[serde(default)]
+    pub time: Option<String>,
+    /// `--cpus-per-task` (default: each stage's `threads`).
+    #[serde(default)]
+    pub cpus_per_task: Option<usize>,
+    /// `--mem` (`4G`, `500M`).
+    #[serde(default)]
+    pub mem: Option<String>,
+    /// More sbatch arguments, passed as they are (`[--qos=short, --account=lab]`).
+    #[serde(default)]
+    pub sbatch_args: Vec<String>,
 }
 
 /// The same file with agent/task sections kept as raw YAML for the key-by-key merge.
@@ -285,6 +318,8 @@ pub struct Curriculum {
     pub seed_dir: Option<String>,
     /// In file order.
     pub stages: Vec<Stage>,
+    /// The file's `executor:` defaults.
+    pub executor: ExecutorSpec,
 }
 
 impl Curriculum {
@@ -611,6 +646,18 @@ fn parse_with_seed(
             stage: None,
             key: Some("name".into()),
             message: format!("`{}` cannot be a folder name", spec.name),
+        });
+    }
+    if spec.executor.slurm.cpus_per_task == Some(0) {
+        return Err(SpecError {
+            file: file.to_string(),
+            line: text
+                .lines()
+                .position(|l| l.trim_start().starts_with("cpus_per_task:"))
+                .map(|i| (i + 1).to_string()),
+            stage: None,
+            key: Some("executor.slurm.cpus_per_task".into()),
+            message: "must be at least 1".into(),
         });
     }
     let hand_line = text
@@ -1024,6 +1071,7 @@ fn parse_with_seed(
         seeds: spec.seeds.clone().unwrap_or_default(),
         seed_dir: None,
         stages,
+        executor: spec.executor,
     })
 }
 
@@ -1090,7 +1138,7 @@ impl Curriculum {
 }
 
 /// Names that the checkpoint folder layout uses for itself.
-const RESERVED: [&str; 4] = ["sweeps", "report", "curriculum.lock", "examples"];
+const RESERVED: [&str; 5] = ["sweeps", "report", "curriculum.lock", "examples", "jobs"];
 
 /// A stage name is a folder name: 1-64 of `[A-Za-z0-9_-]`, not a reserved name and not
 /// `seed-<n>` (the per-seed folders).

@@ -1,0 +1,731 @@
+//! Where stage runs execute. `plan` says what must run; an executor says where.
+//!
+//! - `run --executor local` (the default) trains in this process: `runner::run`, stages
+//!   in threads, `--jobs` at a time.
+//! - Every other executor implements [`Executor`]: each stage run (stage x seed) becomes
+//!   a job that runs this same binary on one stage, `curriculum job FILE --stage S`
+//!   (which calls `runner::run` with `--only S`: one code path for training). Jobs are
+//!   submitted in dependency order, each after its parents' jobs, and a failed parent
+//!   cancels its dependants. Implementations: [`slurm::Slurm`] (sbatch job arrays,
+//!   `aftercorr`/`afterok`) and [`local::Processes`] (child processes on this machine:
+//!   what a Slurm node would run, without Slurm).
+//!
+//! Submitted jobs are listed in `<checkpoints>/<name>/jobs/registry.json` (with their
+//! logs beside it), so that a rerun does not submit a stage run that is still queued or
+//! running, and `curriculum status` can show job ids and states.
+pub mod local;
+pub mod slurm;
+
+use super::lock::{Lock, Outcome};
+use super::runner::{curriculum_dir, deps, plan, Planned, Reason, RunGuard, RunOptions, Status};
+use super::spec::{Curriculum, StageKind};
+use crate::commands::bad_input;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// The runs of one stage submitted together (a Slurm job array). A task's index is its
+/// seed's position in the curriculum's seed list (0 without `seeds:`).
+#[derive(Debug, Clone)]
+pub struct Group {
+    pub stage: String,
+    /// Job name: `<curriculum>/<stage>`.
+    pub name: String,
+    pub indices: Vec<u32>,
+    /// The command every task runs; a task learns its index from `SLURM_ARRAY_TASK_ID`
+    /// or `CURRICULUM_TASK_INDEX`.
+    pub argv: Vec<String>,
+    /// CPUs per task (the stage's `threads` unless an option says otherwise).
+    pub cpus: usize,
+    /// Where the tasks' logs go.
+    pub log_dir: PathBuf,
+}
+
+/// A dependency of a group on an earlier group.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Dep {
+    /// Task i waits for task i of that group (Slurm `aftercorr`).
+    Corr(String),
+    /// Every task waits for this one task (Slurm `afterok:ID_INDEX`).
+    Task(String, u32),
+}
+
+/// One task's state as the executor sees it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum TaskState {
+    Queued,
+    Running,
+    Completed,
+    /// Ended badly: the executor's words for how (`FAILED exit 1:0`, `TIMEOUT`).
+    Failed(String),
+    /// Cancelled: by a failed dependency, or by hand.
+    Cancelled(String),
+    /// The executor no longer knows the job (purged from Slurm's memory, or another
+    /// process's local job): the lock file tells what happened.
+    Unknown,
+}
+
+impl TaskState {
+    pub fn live(&self) -> bool {
+        matches!(self, TaskState::Queued | TaskState::Running)
+    }
+    pub fn describe(&self) -> String {
+        match self {
+            TaskState::Queued => "queued".into(),
+            TaskState::Running => "running".into(),
+            TaskState::Completed => "completed".into(),
+            TaskState::Failed(w) => format!("failed ({w})"),
+            TaskState::Cancelled(w) => format!("cancelled ({w})"),
+            TaskState::Unknown => "unknown to the executor".into(),
+        }
+    }
+}
+
+/// What `submit` returns: the group's id and each task's log file.
+#[derive(Debug, Clone)]
+pub struct Submitted {
+    pub id: String,
+    pub logs: BTreeMap<u32, PathBuf>,
+}
+
+/// A place that runs jobs: submit a group after its dependencies, poll, cancel.
+pub trait Executor {
+    /// `slurm`, `processes`: recorded with every job.
+    fn name(&self) -> &'static str;
+    /// Submit a group; its tasks start once their dependencies completed, and are
+    /// cancelled when one fails.
+    fn submit(&mut self, group: &Group, deps: &[Dep]) -> anyhow::Result<Submitted>;
+    /// The state of every task of these groups, by (group id, index).
+    fn poll(&mut self, ids: &[String]) -> anyhow::Result<BTreeMap<(String, u32), TaskState>>;
+    /// Cancel these groups' tasks that have not ended.
+    fn cancel(&mut self, ids: &[String]) -> anyhow::Result<()>;
+    /// Jobs go on without this process (Slurm): `run` may return after submitting.
+    /// False when this process runs them (child processes): `run` always waits.
+    fn detached(&self) -> bool;
+}
+
+/// `<checkpoints>/<name>/jobs/registry.json`: every group submitted for a curriculum.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct Registry {
+    pub groups: Vec<Record>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Record {
+    pub executor: String,
+    pub id: String,
+    pub stage: String,
+    pub submitted_at: String,
+    pub tasks: Vec<TaskRecord>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TaskRecord {
+    pub index: u32,
+    /// `seed-<n>` in a multi-seed run.
+    pub seed_dir: Option<String>,
+    pub fingerprint: String,
+    pub log: PathBuf,
+}
+
+/// The folder of a curriculum's jobs: `<checkpoints>/<name>/jobs/`.
+pub fn jobs_dir(cur: &Curriculum, root: &Path) -> PathBuf {
+    root.join(&cur.name).join("jobs")
+}
+
+impl Registry {
+    pub fn load(dir: &Path) -> anyhow::Result<Registry> {
+        let path = dir.join("registry.json");
+        if !path.exists() {
+            return Ok(Registry::default());
+        }
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        serde_json::from_str(&text).map_err(|e| {
+            anyhow::anyhow!(
+                "{}: unreadable job registry ({e}); move it away (jobs it lists are then forgotten)",
+                path.display()
+            )
+        })
+    }
+    fn save(&self, dir: &Path) -> anyhow::Result<()> {
+        let text = serde_json::to_string_pretty(self)?;
+        crate::checkpoint::write_atomic(&dir.join("registry.json"), text.as_bytes(), true)?;
+        Ok(())
+    }
+    /// The latest job of each stage run: (stage, seed_dir) -> (record, task).
+    pub fn latest(&self) -> BTreeMap<(String, Option<String>), (&Record, &TaskRecord)> {
+        let mut out = BTreeMap::new();
+        for r in &self.groups {
+            for t in &r.tasks {
+                out.insert((r.stage.clone(), t.seed_dir.clone()), (r, t));
+            }
+        }
+        out
+    }
+}
+
+/// One curriculum of the run (a seed of it, or the only one) and its task index.
+pub struct Target<'a> {
+    pub cur: &'a Curriculum,
+    pub index: u32,
+}
+
+/// How the jobs are to be called.
+#[derive(Debug, Clone)]
+pub struct JobOptions {
+    /// The curriculum file (absolute: jobs may start elsewhere).
+    pub file: PathBuf,
+    /// The seed list the task indices point into (empty: one run, index 0).
+    pub seeds: Vec<u64>,
+    /// `--seed` override, passed on.
+    pub seed: Option<u64>,
+    /// The binary the jobs run (this one unless `CURRICULUM_BIN` says otherwise).
+    pub binary: PathBuf,
+    /// Wait for the jobs to end (always, for an executor that is not detached).
+    pub wait: bool,
+}
+
+/// What a distributed run ended with (after `--wait`), for the exit code.
+#[derive(Debug, Default)]
+pub struct Summary {
+    pub submitted: usize,
+    pub already_queued: usize,
+    pub waited: bool,
+    pub trained: Vec<String>,
+    pub until_not_met: Vec<String>,
+    pub blocked: Vec<String>,
+    /// `seed-1/b: job 13_1 failed (FAILED exit 1:0); log ...`
+    pub failed: Vec<String>,
+}
+
+fn tag(seed_dir: &Option<String>, stage: &str) -> String {
+    match seed_dir {
+        Some(d) => format!("{d}/{stage}"),
+        None => stage.to_string(),
+    }
+}
+
+fn task_id(id: &str, index: u32) -> String {
+    format!("{id}_{index}")
+}
+
+/// The argv of a stage's job.
+fn job_argv(
+    jo: &JobOptions,
+    opts: &RunOptions,
+    stage: &str,
+    forced: bool,
+) -> anyhow::Result<Vec<String>> {
+    let root = std::path::absolute(&opts.root)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", opts.root.display()))?;
+    let mut v = vec![
+        jo.binary.display().to_string(),
+        "job".into(),
+        jo.file.display().to_string(),
+        "--stage".into(),
+        stage.into(),
+        "--checkpoints".into(),
+        root.display().to_string(),
+    ];
+    if !jo.seeds.is_empty() {
+        v.push("--seeds".into());
+        v.push(
+            jo.seeds
+                .iter()
+                .map(|s| s.to_string())
+                .collect::<Vec<_>>()
+                .join(","),
+        );
+    }
+    if let Some(s) = jo.seed {
+        v.push("--seed".into());
+        v.push(s.to_string());
+    }
+    if opts.keep_going {
+        v.push("--keep-going".into());
+    }
+    if forced {
+        v.push("--force".into());
+    }
+    Ok(v)
+}
+
+/// Plan every target, submit what must run (skipping stage runs whose job is still
+/// queued or running), and with `wait` follow the jobs until they end.
+pub fn run_distributed(
+    targets: &[Target],
+    opts: &RunOptions,
+    jo: &JobOptions,
+    exec: &mut dyn Executor,
+) -> anyhow::Result<Summary> {
+    let first = targets.first().expect("at least one target").cur;
+    let jdir = jobs_dir(first, &opts.root);
+    let top = opts.root.join(&first.name);
+    std::fs::create_dir_all(&jdir).map_err(|e| {
+        bad_input(format!(
+            "{}: cannot create the jobs folder: {e}",
+            jdir.display()
+        ))
+    })?;
+    // One submitter at a time (two would both see a stage run as not yet submitted).
+    let guard = RunGuard::acquire(&top)?;
+    let mut registry = Registry::load(&jdir)?;
+    let mut summary = Summary::default();
+    // Plans, per target.
+    let mut plans: Vec<Vec<Planned>> = Vec::new();
+    for t in targets {
+        let lock = Lock::load(&curriculum_dir(t.cur, &opts.root).join("curriculum.lock"))?;
+        let p = plan(t.cur, &lock, opts)?;
+        for q in &p {
+            println!("  {:<24} {}", tag(&t.cur.seed_dir, &q.name), q.status);
+            if matches!(q.status, Status::Blocked(_)) {
+                summary.blocked.push(tag(&t.cur.seed_dir, &q.name));
+            }
+        }
+        plans.push(p);
+    }
+    if opts.dry_run {
+        return Ok(summary);
+    }
+    // Stage runs whose latest job is still queued or running (this executor's jobs).
+    let latest: Vec<(String, Option<String>, String, u32)> = registry
+        .latest()
+        .into_iter()
+        .filter(|(_, (r, _))| r.executor == exec.name())
+        .map(|((stage, sd), (r, t))| (stage, sd, r.id.clone(), t.index))
+        .collect();
+    let ids: BTreeSet<String> = latest.iter().map(|l| l.2.clone()).collect();
+    let states = if ids.is_empty() {
+        BTreeMap::new()
+    } else {
+        exec.poll(&ids.into_iter().collect::<Vec<_>>())?
+    };
+    // (stage, seed_dir) -> (group id, index): a job that this stage run's children wait for.
+    let mut handle: BTreeMap<(String, Option<String>), (String, u32)> = BTreeMap::new();
+    for (stage, sd, id, index) in latest {
+        if states
+            .get(&(id.clone(), index))
+            .is_some_and(TaskState::live)
+        {
+            handle.insert((stage, sd), (id, index));
+        }
+    }
+    let mut watched: Vec<(String, Option<String>, String, u32, PathBuf)> = Vec::new();
+    let mut submitted_now: Vec<String> = Vec::new();
+    let order: Vec<String> = plans[0].iter().map(|p| p.name.clone()).collect();
+    let result = (|| -> anyhow::Result<()> {
+        for stage in &order {
+            let s = first.stage(stage).expect("stage");
+            let mut tasks: Vec<(usize, &Planned)> = Vec::new();
+            let mut forced = false;
+            for (ti, t) in targets.iter().enumerate() {
+                let p = plans[ti]
+                    .iter()
+                    .find(|p| &p.name == stage)
+                    .expect("planned");
+                if !matches!(p.status, Status::WouldRun(_)) {
+                    continue;
+                }
+                forced |= p.status == Status::WouldRun(Reason::Forced);
+                let key = (stage.clone(), t.cur.seed_dir.clone());
+                if let Some((id, index)) = handle.get(&key) {
+                    println!(
+                        "  {:<24} already {} as job {}",
+                        tag(&t.cur.seed_dir, stage),
+                        states
+                            .get(&(id.clone(), *index))
+                            .map(TaskState::describe)
+                            .unwrap_or_default(),
+                        task_id(id, *index)
+                    );
+                    summary.already_queued += 1;
+                    watched.push((
+                        stage.clone(),
+                        t.cur.seed_dir.clone(),
+                        id.clone(),
+                        *index,
+                        registry
+                            .latest()
+                            .get(&key)
+                            .map(|(_, tr)| tr.log.clone())
+                            .unwrap_or_default(),
+                    ));
+                    continue;
+                }
+                tasks.push((ti, p));
+            }
+            if tasks.is_empty() {
+                continue;
+            }
+            // Dependencies: per task, the job of each parent's run for the same seed.
+            let parent_jobs = |ti: usize, d: &String| {
+                handle
+                    .get(&(d.clone(), targets[ti].cur.seed_dir.clone()))
+                    .cloned()
+            };
+            let mut corr: Option<Vec<Dep>> = Some(Vec::new());
+            for d in deps(s) {
+                let js: Vec<Option<(String, u32)>> =
+                    tasks.iter().map(|(ti, _)| parent_jobs(*ti, &d)).collect();
+                if js.iter().all(Option::is_none) {
+                    continue;
+                }
+                let same_group = js.iter().all(|j| {
+                    j.as_ref()
+                        .is_some_and(|(id, _)| Some(id) == js[0].as_ref().map(|x| &x.0))
+                });
+                let same_index = js
+                    .iter()
+                    .zip(&tasks)
+                    .all(|(j, (ti, _))| j.as_ref().is_some_and(|(_, i)| *i == targets[*ti].index));
+                match (&mut corr, same_group && same_index) {
+                    (Some(c), true) => {
+                        let dep = Dep::Corr(js[0].as_ref().expect("some").0.clone());
+                        if !c.contains(&dep) {
+                            c.push(dep);
+                        }
+                    }
+                    _ => corr = None,
+                }
+            }
+            // One array when each task waits for the same task index of its parents'
+            // arrays; otherwise one job per seed with explicit task dependencies.
+            let batches: Vec<(Vec<usize>, Vec<Dep>)> = match corr {
+                Some(c) => vec![(tasks.iter().map(|(ti, _)| *ti).collect(), c)],
+                None => tasks
+                    .iter()
+                    .map(|(ti, _)| {
+                        let ds = deps(s)
+                            .iter()
+                            .filter_map(|d| parent_jobs(*ti, d))
+                            .map(|(id, i)| Dep::Task(id, i))
+                            .collect();
+                        (vec![*ti], ds)
+                    })
+                    .collect(),
+            };
+            let cpus = match &s.kind {
+                StageKind::Train { train, .. } => train.threads,
+                StageKind::Graft(_) => 1,
+            };
+            for (tis, ds) in batches {
+                let group = Group {
+                    stage: stage.clone(),
+                    name: format!("{}/{stage}", first.name),
+                    indices: tis.iter().map(|&ti| targets[ti].index).collect(),
+                    argv: job_argv(jo, opts, stage, forced)?,
+                    cpus,
+                    log_dir: jdir.clone(),
+                };
+                let sub = exec.submit(&group, &ds)?;
+                submitted_now.push(sub.id.clone());
+                let mut rec = Record {
+                    executor: exec.name().into(),
+                    id: sub.id.clone(),
+                    stage: stage.clone(),
+                    submitted_at: crate::checkpoint::now_rfc3339(),
+                    tasks: Vec::new(),
+                };
+                for &ti in &tis {
+                    let t = &targets[ti];
+                    let p = plans[ti].iter().find(|p| &p.name == stage).expect("p");
+                    let log = sub.logs.get(&t.index).cloned().unwrap_or_default();
+                    rec.tasks.push(TaskRecord {
+                        index: t.index,
+                        seed_dir: t.cur.seed_dir.clone(),
+                        fingerprint: p.fingerprint.clone(),
+                        log: log.clone(),
+                    });
+                    handle.insert(
+                        (stage.clone(), t.cur.seed_dir.clone()),
+                        (sub.id.clone(), t.index),
+                    );
+                    watched.push((
+                        stage.clone(),
+                        t.cur.seed_dir.clone(),
+                        sub.id.clone(),
+                        t.index,
+                        log,
+                    ));
+                }
+                let after = ds
+                    .iter()
+                    .map(|d| match d {
+                        Dep::Corr(id) => format!("{id} (same task)"),
+                        Dep::Task(id, i) => task_id(id, *i),
+                    })
+                    .collect::<Vec<_>>();
+                println!(
+                    "  submitted {:<14} job {} tasks [{}]{}",
+                    stage,
+                    sub.id,
+                    tis.iter()
+                        .map(|&ti| match &targets[ti].cur.seed_dir {
+                            Some(d) => format!("{}={d}", targets[ti].index),
+                            None => targets[ti].index.to_string(),
+                        })
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    if after.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" after {}", after.join(", "))
+                    }
+                );
+                summary.submitted += rec.tasks.len();
+                registry.groups.push(rec);
+                registry.save(&jdir)?;
+            }
+        }
+        Ok(())
+    })();
+    if let Err(e) = result {
+        if !submitted_now.is_empty() {
+            let _ = exec.cancel(&submitted_now);
+            return Err(e.context(format!(
+                "cancelled the job(s) this run had submitted: {}",
+                submitted_now.join(", ")
+            )));
+        }
+        return Err(e);
+    }
+    drop(guard);
+    if watched.is_empty() {
+        println!("every stage run is up to date or blocked; nothing to submit");
+    }
+    if !jo.wait && exec.detached() {
+        if !watched.is_empty() {
+            println!(
+                "{} stage run(s) submitted, {} already queued or running; follow them with `curriculum status {}`",
+                summary.submitted,
+                summary.already_queued,
+                jo.file.display()
+            );
+        }
+        return Ok(summary);
+    }
+    summary.waited = true;
+    wait_for(exec, &watched)?;
+    // How each watched run ended: the lock says whether it trained; the executor says
+    // why it did not.
+    let states = exec.poll(
+        &watched
+            .iter()
+            .map(|w| w.2.clone())
+            .collect::<BTreeSet<_>>()
+            .into_iter()
+            .collect::<Vec<_>>(),
+    )?;
+    for (stage, sd, id, index, log) in &watched {
+        let t = targets
+            .iter()
+            .find(|t| &t.cur.seed_dir == sd)
+            .expect("target");
+        let lock = Lock::load(&curriculum_dir(t.cur, &opts.root).join("curriculum.lock"))?;
+        let p = plan(t.cur, &lock, opts)?;
+        let st = p.iter().find(|q| &q.name == stage).map(|q| q.status.clone());
+        let name = tag(sd, stage);
+        match st {
+            Some(Status::UpToDate(Outcome::Done)) => summary.trained.push(name),
+            Some(Status::UpToDate(Outcome::UntilNotMet)) => {
+                summary.trained.push(name.clone());
+                summary.until_not_met.push(name);
+            }
+            _ => {
+                let state = states
+                    .get(&(id.clone(), *index))
+                    .cloned()
+                    .unwrap_or(TaskState::Unknown);
+                summary.failed.push(format!(
+                    "{name}: job {} {}; log {}",
+                    task_id(id, *index),
+                    state.describe(),
+                    log.display()
+                ));
+            }
+        }
+    }
+    Ok(summary)
+}
+
+/// Poll until every watched task has ended, printing each change of state.
+fn wait_for(
+    exec: &mut dyn Executor,
+    watched: &[(String, Option<String>, String, u32, PathBuf)],
+) -> anyhow::Result<()> {
+    let ids: Vec<String> = watched
+        .iter()
+        .map(|w| w.2.clone())
+        .collect::<BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let t0 = Instant::now();
+    let mut last: BTreeMap<(String, u32), TaskState> = BTreeMap::new();
+    loop {
+        let states = exec.poll(&ids)?;
+        let mut live = 0;
+        for (stage, sd, id, index, _) in watched {
+            let k = (id.clone(), *index);
+            let s = states.get(&k).cloned().unwrap_or(TaskState::Unknown);
+            if s.live() {
+                live += 1;
+            }
+            if last.get(&k) != Some(&s) {
+                println!(
+                    "  [{:>5.0} s] {:<24} job {} {}",
+                    t0.elapsed().as_secs_f64(),
+                    tag(sd, stage),
+                    task_id(id, *index),
+                    s.describe()
+                );
+                last.insert(k, s);
+            }
+        }
+        if live == 0 {
+            return Ok(());
+        }
+        // Every second at first, then less often (a cluster's controller is shared).
+        let secs = (1 + t0.elapsed().as_secs() / 60).min(15);
+        std::thread::sleep(Duration::from_secs(secs));
+    }
+}
+
+/// One row of `curriculum status`.
+#[derive(Debug, Clone)]
+pub struct StatusRow {
+    pub name: String,
+    /// done, until not met, queued, running, failed, cancelled, incomplete, to run, blocked
+    pub state: String,
+    pub job: Option<String>,
+    pub log: Option<PathBuf>,
+    pub detail: String,
+}
+
+/// `curriculum status`: every stage run's state from the lock files, with the job id and
+/// the executor's word for the latest job of each (Slurm's, through `slurm`).
+pub fn status(
+    targets: &[Target],
+    root: &Path,
+    slurm: Option<&mut dyn Executor>,
+) -> anyhow::Result<(Vec<StatusRow>, Option<String>)> {
+    let first = targets.first().expect("a target").cur;
+    let registry = Registry::load(&jobs_dir(first, root))?;
+    let latest = registry.latest();
+    let mut note = None;
+    let states: BTreeMap<(String, u32), TaskState> = match slurm {
+        Some(ex) => {
+            let ids: Vec<String> = latest
+                .values()
+                .filter(|(r, _)| r.executor == ex.name())
+                .map(|(r, _)| r.id.clone())
+                .collect::<BTreeSet<_>>()
+                .into_iter()
+                .collect();
+            if ids.is_empty() {
+                BTreeMap::new()
+            } else {
+                match ex.poll(&ids) {
+                    Ok(s) => s,
+                    Err(e) => {
+                        note = Some(format!("could not ask Slurm: {e:#}"));
+                        BTreeMap::new()
+                    }
+                }
+            }
+        }
+        None => {
+            if latest.values().any(|(r, _)| r.executor == "slurm") {
+                note = Some("Slurm's tools are not on PATH: job states are not shown".into());
+            }
+            BTreeMap::new()
+        }
+    };
+    let mut rows = Vec::new();
+    for t in targets {
+        let cdir = curriculum_dir(t.cur, root);
+        let lock = Lock::load(&cdir.join("curriculum.lock"))?;
+        let planned = plan(
+            t.cur,
+            &lock,
+            &RunOptions {
+                root: root.to_path_buf(),
+                ..Default::default()
+            },
+        )?;
+        let active = super::runner::run_active(&cdir);
+        for p in planned {
+            let key = (p.name.clone(), t.cur.seed_dir.clone());
+            let job = latest.get(&key).filter(|(_, tr)| tr.fingerprint == p.fingerprint);
+            let js = job.and_then(|(r, tr)| states.get(&(r.id.clone(), tr.index)).cloned());
+            let entry = lock.stages.get(&p.name);
+            let state = match (&p.status, &js) {
+                (Status::UpToDate(Outcome::Done), _) => "done".to_string(),
+                (Status::UpToDate(Outcome::UntilNotMet), _) => "until not met".into(),
+                (_, Some(TaskState::Queued)) => "queued".into(),
+                (_, Some(TaskState::Running)) => "running".into(),
+                (_, Some(TaskState::Failed(_))) => "failed".into(),
+                (_, Some(TaskState::Cancelled(_))) => "cancelled".into(),
+                (Status::WouldRun(Reason::Incomplete), _) if active => "running".into(),
+                (Status::WouldRun(Reason::Incomplete), _) => "incomplete".into(),
+                (Status::Blocked(_), _) => "blocked".into(),
+                _ => "to run".into(),
+            };
+            let detail = match (&js, entry) {
+                (Some(s @ (TaskState::Failed(_) | TaskState::Cancelled(_))), _) => s.describe(),
+                (_, Some(e)) if state != "to run" => format!(
+                    "{} episodes{}",
+                    e.episodes,
+                    e.success_rate
+                        .map(|r| format!(", success {:.0}%", 100.0 * r))
+                        .unwrap_or_default()
+                ),
+                _ => String::new(),
+            };
+            rows.push(StatusRow {
+                name: tag(&t.cur.seed_dir, &p.name),
+                state,
+                job: job.map(|(r, tr)| task_id(&r.id, tr.index)),
+                log: job.map(|(_, tr)| tr.log.clone()),
+                detail,
+            });
+        }
+    }
+    Ok((rows, note))
+}
+
+/// Stage runs of this curriculum whose Slurm jobs are queued or running (for a local
+/// `run`, which must not train them at the same time). Empty when Slurm cannot be asked.
+pub fn live_slurm_jobs(cur: &Curriculum, root: &Path) -> Vec<String> {
+    let Ok(registry) = Registry::load(&jobs_dir(cur, root)) else {
+        return Vec::new();
+    };
+    let latest = registry.latest();
+    let ids: Vec<String> = latest
+        .values()
+        .filter(|(r, _)| r.executor == "slurm")
+        .map(|(r, _)| r.id.clone())
+        .collect::<BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    if ids.is_empty() {
+        return Vec::new();
+    }
+    let Ok(mut ex) = slurm::Slurm::new(Default::default()) else {
+        return Vec::new();
+    };
+    let Ok(states) = ex.poll(&ids) else {
+        return Vec::new();
+    };
+    latest
+        .iter()
+        .filter(|(_, (r, t))| {
+            r.executor == "slurm"
+                && states
+                    .get(&(r.id.clone(), t.index))
+                    .is_some_and(TaskState::live)
+        })
+        .map(|((stage, sd), (r, t))| format!("{} (job {})", tag(sd, stage), task_id(&r.id, t.index)))
+        .collect()
+}
