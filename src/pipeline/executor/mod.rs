@@ -417,7 +417,7 @@ pub fn run_distributed(
                     indices: tis.iter().map(|&ti| targets[ti].index).collect(),
                     argv: job_argv(jo, opts, stage, forced)?,
                     cpus,
-                    log_dir: jdir.clone(),
+                    log_dir: std::path::absolute(&jdir)?,
                 };
                 let sub = exec.submit(&group, &ds)?;
                 submitted_now.push(sub.id.clone());
