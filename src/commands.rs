@@ -813,10 +813,7 @@ fn run_with_executor(
             ),
         }));
     }
-    println!(
-        "done: {} stage run(s) trained as jobs",
-        sum.trained.len()
-    );
+    println!("done: {} stage run(s) trained as jobs", sum.trained.len());
     Ok(0)
 }
 

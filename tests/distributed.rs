@@ -79,7 +79,9 @@ fn concurrent_finishes_in_separate_processes_all_reach_the_lock() {
     // first of them completed.
     let lines: Vec<&str> = out.lines().collect();
     let branch = |l: &str, what: &str| {
-        ["p ", "q ", "r ", "s "].iter().any(|b| l.contains(&format!("] {b}")))
+        ["p ", "q ", "r ", "s "]
+            .iter()
+            .any(|b| l.contains(&format!("] {b}")))
             && l.ends_with(what)
     };
     let first_done = lines.iter().position(|l| branch(l, "completed")).unwrap();
@@ -102,8 +104,17 @@ fn concurrent_finishes_in_separate_processes_all_reach_the_lock() {
 fn a_failing_job_cancels_its_dependants_and_names_its_log() {
     let (_d, f, ck) = setup(FAN);
     let mut c = Command::new(env!("CARGO_BIN_EXE_curriculum"));
-    c.args(["run", &f, "--checkpoints", &ck, "--executor", "processes", "--jobs", "2"])
-        .env("CURRICULUM_FAULT", "panic:q:1");
+    c.args([
+        "run",
+        &f,
+        "--checkpoints",
+        &ck,
+        "--executor",
+        "processes",
+        "--jobs",
+        "2",
+    ])
+    .env("CURRICULUM_FAULT", "panic:q:1");
     let (code, out) = run_deadline(c, 300);
     assert_eq!(code, Some(1), "{out}");
     assert!(out.contains("did not finish"), "{out}");

@@ -64,7 +64,11 @@ fn have(bin: &str) -> bool {
 
 /// Slurm's daemons are here, or installed now; Err(why not) otherwise.
 fn ensure_slurm() -> Result<(), String> {
-    let all = || ["slurmctld", "slurmd", "munged", "sbatch"].iter().all(|b| have(b));
+    let all = || {
+        ["slurmctld", "slurmd", "munged", "sbatch"]
+            .iter()
+            .all(|b| have(b))
+    };
     if all() {
         return Ok(());
     }
@@ -102,7 +106,10 @@ impl Cluster {
         // Two free ports (held together so that they differ).
         let l1 = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
         let l2 = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-        let (p1, p2) = (l1.local_addr().unwrap().port(), l2.local_addr().unwrap().port());
+        let (p1, p2) = (
+            l1.local_addr().unwrap().port(),
+            l2.local_addr().unwrap().port(),
+        );
         drop((l1, l2));
         let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/slurm/start.sh");
         let mut c = Command::new("bash");
@@ -166,7 +173,10 @@ fn lock(ck: &Path, name: &str, seed: Option<&str>) -> Lock {
 }
 
 fn groups(ck: &Path, name: &str) -> usize {
-    Registry::load(&ck.join(name).join("jobs")).unwrap().groups.len()
+    Registry::load(&ck.join(name).join("jobs"))
+        .unwrap()
+        .groups
+        .len()
 }
 
 #[test]
@@ -203,7 +213,11 @@ fn slurm_runs_the_dag_as_jobs_like_a_local_run() {
         &[],
     );
     assert_eq!(code, 0, "{out}");
-    assert_eq!(out.matches("submitted ").count(), 3, "one array per stage: {out}");
+    assert_eq!(
+        out.matches("submitted ").count(),
+        3,
+        "one array per stage: {out}"
+    );
     assert!(out.contains("after "), "dependencies: {out}");
     assert_eq!(groups(&slurm, "tiny"), 3);
     let (code, st) = cluster.cli(&["status", f, "--checkpoints", sc], &[]);
@@ -225,7 +239,15 @@ fn slurm_runs_the_dag_as_jobs_like_a_local_run() {
     let joined = ids.join(",");
     let rel = cluster.tool("scontrol", &["release", &joined]);
     let (code, out) = cluster.cli(
-        &["run", f, "--checkpoints", sc, "--executor", "slurm", "--wait"],
+        &[
+            "run",
+            f,
+            "--checkpoints",
+            sc,
+            "--executor",
+            "slurm",
+            "--wait",
+        ],
         &[],
     );
     assert_eq!(code, 0, "{rel}\n{out}");
@@ -249,8 +271,10 @@ fn slurm_runs_the_dag_as_jobs_like_a_local_run() {
                 "{seed}/{stage}"
             );
             let m = |root: &Path| {
-                std::fs::read_to_string(root.join("tiny").join(seed).join(stage).join("metrics.csv"))
-                    .unwrap()
+                std::fs::read_to_string(
+                    root.join("tiny").join(seed).join(stage).join("metrics.csv"),
+                )
+                .unwrap()
             };
             assert_eq!(m(&local), m(&slurm), "{seed}/{stage}: the same episodes");
         }
@@ -261,7 +285,15 @@ fn slurm_runs_the_dag_as_jobs_like_a_local_run() {
 
     // A second run submits nothing.
     let (code, out) = cluster.cli(
-        &["run", f, "--checkpoints", sc, "--executor", "slurm", "--wait"],
+        &[
+            "run",
+            f,
+            "--checkpoints",
+            sc,
+            "--executor",
+            "slurm",
+            "--wait",
+        ],
         &[],
     );
     assert_eq!(code, 0, "{out}");
@@ -283,7 +315,10 @@ fn slurm_runs_the_dag_as_jobs_like_a_local_run() {
         &[],
     );
     assert_eq!(code, 2, "{out}");
-    assert!(out.contains("sbatch rejected") && out.contains("nosuch"), "{out}");
+    assert!(
+        out.contains("sbatch rejected") && out.contains("nosuch"),
+        "{out}"
+    );
 }
 
 #[test]
@@ -301,7 +336,15 @@ fn slurm_failed_stage_cancels_its_dependants_and_is_reported() {
     let ck = tmp.path().join("ck");
     let c = ck.to_str().unwrap();
     let (code, out) = cluster.cli(
-        &["run", f, "--checkpoints", c, "--executor", "slurm", "--wait"],
+        &[
+            "run",
+            f,
+            "--checkpoints",
+            c,
+            "--executor",
+            "slurm",
+            "--wait",
+        ],
         &[("CURRICULUM_FAULT", "panic:bad:1")],
     );
     assert_eq!(code, 1, "{out}");
@@ -319,7 +362,11 @@ fn slurm_failed_stage_cancels_its_dependants_and_is_reported() {
     );
     let l = lock(&ck, "failing", None);
     assert_eq!(l.stages["a"].outcome, Outcome::Done);
-    assert_eq!(l.stages["fine"].outcome, Outcome::Done, "the sibling finished: {out}");
+    assert_eq!(
+        l.stages["fine"].outcome,
+        Outcome::Done,
+        "the sibling finished: {out}"
+    );
     assert!(!l.stages.contains_key("after_bad"), "{out}");
     // status: the failure with its log, the cancelled dependant.
     let (code, st) = cluster.cli(&["status", f, "--checkpoints", c], &[]);
@@ -330,12 +377,23 @@ fn slurm_failed_stage_cancels_its_dependants_and_is_reported() {
             .unwrap_or_else(|| panic!("no row {s}: {st}"))
             .to_string()
     };
-    assert!(row("bad").contains("failed") && row("bad").contains(log), "{st}");
+    assert!(
+        row("bad").contains("failed") && row("bad").contains(log),
+        "{st}"
+    );
     assert!(row("after_bad").contains("cancelled"), "{st}");
     assert!(row("fine").contains("done"), "{st}");
     // Fixed: the rerun submits `bad` and `after_bad` only, and they finish.
     let (code, out) = cluster.cli(
-        &["run", f, "--checkpoints", c, "--executor", "slurm", "--wait"],
+        &[
+            "run",
+            f,
+            "--checkpoints",
+            c,
+            "--executor",
+            "slurm",
+            "--wait",
+        ],
         &[],
     );
     assert_eq!(code, 0, "{out}");

@@ -70,11 +70,12 @@ impl Processes {
                     .iter()
                     .map(|(g, x)| self.state(g, *x).cloned())
                     .collect();
-                if dep_states.iter().flatten().any(|s| {
-                    matches!(s, TaskState::Failed(_) | TaskState::Cancelled(_))
-                }) {
-                    self.tasks[i].state =
-                        TaskState::Cancelled("a job it depends on failed".into());
+                if dep_states
+                    .iter()
+                    .flatten()
+                    .any(|s| matches!(s, TaskState::Failed(_) | TaskState::Cancelled(_)))
+                {
+                    self.tasks[i].state = TaskState::Cancelled("a job it depends on failed".into());
                     changed = true;
                     continue;
                 }

@@ -263,17 +263,8 @@ pub fn run_distributed(
     let first = targets.first().expect("at least one target").cur;
     let jdir = jobs_dir(first, &opts.root);
     let top = opts.root.join(&first.name);
-    std::fs::create_dir_all(&jdir).map_err(|e| {
-        bad_input(format!(
-            "{}: cannot create the jobs folder: {e}",
-            jdir.display()
-        ))
-    })?;
-    // One submitter at a time (two would both see a stage run as not yet submitted).
-    let guard = RunGuard::acquire(&top)?;
-    let mut registry = Registry::load(&jdir)?;
     let mut summary = Summary::default();
-    // Plans, per target.
+    // Plans, per target (reads files only).
     let mut plans: Vec<Vec<Planned>> = Vec::new();
     for t in targets {
         let lock = Lock::load(&curriculum_dir(t.cur, &opts.root).join("curriculum.lock"))?;
@@ -289,6 +280,15 @@ pub fn run_distributed(
     if opts.dry_run {
         return Ok(summary);
     }
+    std::fs::create_dir_all(&jdir).map_err(|e| {
+        bad_input(format!(
+            "{}: cannot create the jobs folder: {e}",
+            jdir.display()
+        ))
+    })?;
+    // One submitter at a time (two would both see a stage run as not yet submitted).
+    let guard = RunGuard::acquire(&top)?;
+    let mut registry = Registry::load(&jdir)?;
     // Stage runs whose latest job is still queued or running (this executor's jobs).
     let latest: Vec<(String, Option<String>, String, u32)> = registry
         .latest()
@@ -525,7 +525,10 @@ pub fn run_distributed(
             .expect("target");
         let lock = Lock::load(&curriculum_dir(t.cur, &opts.root).join("curriculum.lock"))?;
         let p = plan(t.cur, &lock, opts)?;
-        let st = p.iter().find(|q| &q.name == stage).map(|q| q.status.clone());
+        let st = p
+            .iter()
+            .find(|q| &q.name == stage)
+            .map(|q| q.status.clone());
         let name = tag(sd, stage);
         match st {
             Some(Status::UpToDate(Outcome::Done)) => summary.trained.push(name),
@@ -657,7 +660,9 @@ pub fn status(
         let active = super::runner::run_active(&cdir);
         for p in planned {
             let key = (p.name.clone(), t.cur.seed_dir.clone());
-            let job = latest.get(&key).filter(|(_, tr)| tr.fingerprint == p.fingerprint);
+            let job = latest
+                .get(&key)
+                .filter(|(_, tr)| tr.fingerprint == p.fingerprint);
             let js = job.and_then(|(r, tr)| states.get(&(r.id.clone(), tr.index)).cloned());
             let entry = lock.stages.get(&p.name);
             let state = match (&p.status, &js) {
@@ -726,6 +731,8 @@ pub fn live_slurm_jobs(cur: &Curriculum, root: &Path) -> Vec<String> {
                     .get(&(r.id.clone(), t.index))
                     .is_some_and(TaskState::live)
         })
-        .map(|((stage, sd), (r, t))| format!("{} (job {})", tag(sd, stage), task_id(&r.id, t.index)))
+        .map(|((stage, sd), (r, t))| {
+            format!("{} (job {})", tag(sd, stage), task_id(&r.id, t.index))
+        })
         .collect()
 }

@@ -63,7 +63,10 @@ impl Slurm {
                     .collect::<Vec<_>>()
                     .join(",")
             ),
-            format!("--cpus-per-task={}", self.opts.cpus_per_task.unwrap_or(g.cpus)),
+            format!(
+                "--cpus-per-task={}",
+                self.opts.cpus_per_task.unwrap_or(g.cpus)
+            ),
             "--kill-on-invalid-dep=yes".to_string(),
         ];
         if let Ok(cwd) = std::env::current_dir() {
@@ -134,9 +137,8 @@ fn expand_indices(spec: &str) -> Vec<u32> {
 fn state_of(state: &str, reason: &str, exit: &str) -> TaskState {
     let state = state.split_whitespace().next().unwrap_or("");
     match state {
-        "PENDING" | "REQUEUED" | "REQUEUE_HOLD" | "REQUEUE_FED" | "CONFIGURING" | "RESV_DEL_HOLD" => {
-            TaskState::Queued
-        }
+        "PENDING" | "REQUEUED" | "REQUEUE_HOLD" | "REQUEUE_FED" | "CONFIGURING"
+        | "RESV_DEL_HOLD" => TaskState::Queued,
         // COMPLETING: the job's processes are ending; not over until they have.
         "RUNNING" | "COMPLETING" | "SUSPENDED" | "STOPPED" | "SIGNALING" | "STAGE_OUT"
         | "RESIZING" => TaskState::Running,
@@ -205,7 +207,11 @@ impl Executor for Slurm {
         let script = format!(
             "#!/bin/sh\n# curriculum: stage run(s) of {}\nexec {}\n",
             g.name,
-            g.argv.iter().map(|a| quote(a)).collect::<Vec<_>>().join(" ")
+            g.argv
+                .iter()
+                .map(|a| quote(a))
+                .collect::<Vec<_>>()
+                .join(" ")
         );
         let mut child = Command::new("sbatch")
             .args(&args)
@@ -245,7 +251,10 @@ impl Executor for Slurm {
     fn poll(&mut self, ids: &[String]) -> anyhow::Result<BTreeMap<(String, u32), TaskState>> {
         let mut out = BTreeMap::new();
         for id in ids {
-            let (ok, stdout, _) = tool("scontrol", &["show".into(), "job".into(), "-o".into(), id.clone()])?;
+            let (ok, stdout, _) = tool(
+                "scontrol",
+                &["show".into(), "job".into(), "-o".into(), id.clone()],
+            )?;
             if ok {
                 parse_scontrol(&stdout, &mut out);
             }
@@ -297,7 +306,10 @@ mod tests {
                     JobId=10 ArrayJobId=10 ArrayTaskId=0-2,5%2 JobState=PENDING Reason=Dependency ExitCode=0:0\n";
         let mut m = BTreeMap::new();
         parse_scontrol(text, &mut m);
-        assert_eq!(m[&("6".into(), 1)], TaskState::Failed("FAILED, exit 1:0".into()));
+        assert_eq!(
+            m[&("6".into(), 1)],
+            TaskState::Failed("FAILED, exit 1:0".into())
+        );
         assert_eq!(m[&("6".into(), 0)], TaskState::Completed);
         assert!(matches!(m[&("9".into(), 2)], TaskState::Cancelled(_)));
         for i in [0, 1, 2, 5] {
@@ -309,8 +321,14 @@ mod tests {
     #[test]
     fn sacct_lines_become_task_states() {
         let mut m = BTreeMap::new();
-        parse_sacct("12_3|TIMEOUT|0:15\n12_[4-5]|PENDING|0:0\n13|COMPLETED|0:0\n", &mut m);
-        assert_eq!(m[&("12".into(), 3)], TaskState::Failed("TIMEOUT, exit 0:15".into()));
+        parse_sacct(
+            "12_3|TIMEOUT|0:15\n12_[4-5]|PENDING|0:0\n13|COMPLETED|0:0\n",
+            &mut m,
+        );
+        assert_eq!(
+            m[&("12".into(), 3)],
+            TaskState::Failed("TIMEOUT, exit 0:15".into())
+        );
         assert_eq!(m[&("12".into(), 5)], TaskState::Queued);
         assert_eq!(m.len(), 3);
     }
