@@ -679,13 +679,19 @@ pub fn status(
             };
             let detail = match (&js, entry) {
                 (Some(s @ (TaskState::Failed(_) | TaskState::Cancelled(_))), _) => s.describe(),
-                (_, Some(e)) if state != "to run" => format!(
-                    "{} episodes{}",
-                    e.episodes,
-                    e.success_rate
-                        .map(|r| format!(", success {:.0}%", 100.0 * r))
-                        .unwrap_or_default()
-                ),
+                // The lock's counts are those at the last checkpoint: shown for runs
+                // that have ended or stopped, not for live ones.
+                (_, Some(e))
+                    if ["done", "until not met", "incomplete"].contains(&state.as_str()) =>
+                {
+                    format!(
+                        "{} episodes{}",
+                        e.episodes,
+                        e.success_rate
+                            .map(|r| format!(", success {:.0}%", 100.0 * r))
+                            .unwrap_or_default()
+                    )
+                }
                 _ => String::new(),
             };
             rows.push(StatusRow {
