@@ -566,8 +566,23 @@ fn wait_for(
         .collect();
     let t0 = Instant::now();
     let mut last: BTreeMap<(String, u32), TaskState> = BTreeMap::new();
+    let mut failures = 0;
     loop {
-        let states = exec.poll(&ids)?;
+        // A controller that does not answer for a while is waited out, not taken for
+        // jobs that ended.
+        let states = match exec.poll(&ids) {
+            Ok(s) => {
+                failures = 0;
+                s
+            }
+            Err(e) if failures < 20 => {
+                failures += 1;
+                eprintln!("  could not poll the jobs ({e:#}); trying again");
+                std::thread::sleep(Duration::from_secs(5));
+                continue;
+            }
+            Err(e) => return Err(e.context("polling the jobs failed 20 times in a row")),
+        };
         let mut live = 0;
         for (stage, sd, id, index, _) in watched {
             let k = (id.clone(), *index);

@@ -251,12 +251,15 @@ impl Executor for Slurm {
     fn poll(&mut self, ids: &[String]) -> anyhow::Result<BTreeMap<(String, u32), TaskState>> {
         let mut out = BTreeMap::new();
         for id in ids {
-            let (ok, stdout, _) = tool(
+            let (ok, stdout, stderr) = tool(
                 "scontrol",
                 &["show".into(), "job".into(), "-o".into(), id.clone()],
             )?;
             if ok {
                 parse_scontrol(&stdout, &mut out);
+            } else if !stderr.contains("Invalid job id") {
+                // The controller did not answer (busy, restarting): not "the job is gone".
+                anyhow::bail!("scontrol show job {id}: {}", stderr.trim());
             }
             if !out.keys().any(|(a, _)| a == id) {
                 // Gone from the controller's memory (MinJobAge): ask the accounting.
