@@ -4,7 +4,7 @@
 //! Slurm is not installed and cannot be (not root, or no apt-get).
 mod common;
 use common::run_deadline;
-use curriculum::checkpoint::file_hash;
+use curriculum::checkpoint::{file_hash, Checkpoint};
 use curriculum::pipeline::executor::Registry;
 use curriculum::pipeline::lock::{Lock, Outcome};
 use std::path::{Path, PathBuf};
@@ -277,6 +277,20 @@ fn slurm_runs_the_dag_as_jobs_like_a_local_run() {
                 .unwrap()
             };
             assert_eq!(m(&local), m(&slurm), "{seed}/{stage}: the same episodes");
+            // The same network, weights, target and Adam state (the files differ only in
+            // their creation time).
+            let ck = |root: &Path| {
+                Checkpoint::load(
+                    &root
+                        .join("tiny")
+                        .join(seed)
+                        .join(stage)
+                        .join("final.safetensors"),
+                )
+                .unwrap()
+                .tensors
+            };
+            assert!(ck(&local) == ck(&slurm), "{seed}/{stage}: the same tensors");
         }
     }
     let (code, st) = cluster.cli(&["status", f, "--checkpoints", sc], &[]);
