@@ -23,7 +23,7 @@ pub enum Command {
     /// Run every stage of a curriculum that is not up to date.
     Run(RunArgs),
     /// Where each stage run of a curriculum is: done, queued, running, failed (with its
-    /// job id and log), from the lock files and, for Slurm jobs, squeue/scontrol/sacct.
+    /// job id and log), from the lock files and, for Slurm jobs, scontrol/sacct.
     Status {
         file: PathBuf,
         /// The seeds to show (default: the file's `seeds:`): `1-5`, `1,4,9`.
