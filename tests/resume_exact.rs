@@ -96,3 +96,51 @@ fn an_interrupted_and_resumed_run_matches_an_uninterrupted_one() {
     let fb = Checkpoint::load(&stage.join("final.safetensors")).unwrap();
     assert_eq!(fa.tensors, fb.tensors, "the final networks differ");
 }
+
+/// Ctrl-C during a greedy evaluation stops at once (the evaluation is abandoned, not
+/// finished) and goes back to the chunk's start; the resumed run evaluates there again and
+/// ends exactly as an uninterrupted run, best.safetensors included. The
+/// `CURRICULUM_FAULT=interrupt_eval:STAGE:AT` hook delivers the interrupt as the
+/// evaluation after AT episodes starts.
+#[test]
+fn an_interrupt_during_an_evaluation_resumes_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("quickstart.yaml");
+    std::fs::write(&file, quickstart_short()).unwrap();
+    let straight = dir.path().join("straight");
+    run(&file, &straight);
+
+    let resumed = dir.path().join("resumed");
+    let stage = resumed.join("quickstart/lift_sphere");
+    let o = Command::new(env!("CARGO_BIN_EXE_curriculum"))
+        .arg("run")
+        .arg(&file)
+        .arg("--checkpoints")
+        .arg(&resumed)
+        .env("CURRICULUM_FAULT", "interrupt_eval:lift_sphere:80")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{text}");
+    assert!(!text.contains("greedy evaluation after 80"), "{text}");
+    let at = Checkpoint::load(&stage.join("latest.safetensors"))
+        .unwrap()
+        .meta
+        .episodes;
+    assert_eq!(at, 60, "back to the chunk's start");
+    let best = Checkpoint::load(&stage.join("best.safetensors")).unwrap();
+    assert_eq!(best.meta.episodes, 40, "only the evaluation at 40 happened");
+    run(&file, &resumed);
+    let s = straight.join("quickstart/lift_sphere");
+    for f in ["metrics.csv"] {
+        let a = std::fs::read_to_string(s.join(f)).unwrap();
+        let b = std::fs::read_to_string(stage.join(f)).unwrap();
+        assert_eq!(a, b, "{f} differs");
+    }
+    for f in ["final.safetensors", "best.safetensors"] {
+        let a = Checkpoint::load(&s.join(f)).unwrap();
+        let b = Checkpoint::load(&stage.join(f)).unwrap();
+        assert_eq!(a.tensors, b.tensors, "{f} differs");
+        assert_eq!(a.meta.episodes, b.meta.episodes, "{f}");
+    }
+}

@@ -244,7 +244,20 @@ pub fn evaluate<E: Env>(
     episodes: u64,
     threads: usize,
 ) -> Result<EvalSummary, EnvError> {
-    evaluate_eps(agent, envs, episodes, threads, 0.0)
+    evaluate_eps(agent, envs, episodes, threads, 0.0, None)
+}
+
+/// A greedy evaluation that gives up as soon as `stop` is set (Ctrl-C): `None` then, and
+/// the caller treats the evaluation as never started.
+pub fn evaluate_or_stop<E: Env>(
+    agent: &mut Agent,
+    envs: &mut [E],
+    episodes: u64,
+    threads: usize,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<Option<EvalSummary>, EnvError> {
+    let sum = evaluate_eps(agent, envs, episodes, threads, 0.0, Some(stop))?;
+    Ok((!stop.load(std::sync::atomic::Ordering::SeqCst)).then_some(sum))
 }
 
 /// Evaluation with a fixed ε on every actuator (0 = greedy, the agent's RNG untouched);
@@ -256,6 +269,7 @@ pub fn evaluate_eps<E: Env>(
     episodes: u64,
     threads: usize,
     epsilon: f64,
+    stop: Option<&std::sync::atomic::AtomicBool>,
 ) -> Result<EvalSummary, EnvError> {
     let k = envs.len();
     // Every env's per-actuator ε (only read when ε > 0; k rows cover any active subset).
@@ -287,7 +301,9 @@ pub fn evaluate_eps<E: Env>(
         }
         loop {
             let active: Vec<usize> = (0..k).filter(|&i| running[i].is_some()).collect();
-            if active.is_empty() {
+            if active.is_empty()
+                || stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst))
+            {
                 break;
             }
             let batch_obs: Vec<f32> = active

@@ -117,6 +117,7 @@ pub fn evaluate(
         episodes,
         threads,
         acting.epsilon,
+        None,
     )?;
     Ok(EvalReport {
         checkpoint: path.display().to_string(),

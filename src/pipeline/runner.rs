@@ -1008,15 +1008,30 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
                         meta: &Metadata,
                         at: u64,
                         best: &mut Option<(f64, u64)>,
-                        last_per_object: &mut String|
-     -> anyhow::Result<Option<f64>> {
+                        last_per_object: &mut String,
+                        stoppable: bool|
+     -> anyhow::Result<Option<Option<f64>>> {
         let Some(ev) = &train.eval else {
-            return Ok(None);
+            return Ok(Some(None));
         };
         for (i, e) in eval_envs.iter_mut().enumerate() {
             crate::env::Env::seed(e, eval_seed.wrapping_add(i as u64));
         }
-        let sum = crate::agent::train::evaluate(agent, &mut eval_envs, ev.episodes, train.threads)?;
+        // Ctrl-C during a chunk's evaluation abandons it (`None`): the caller goes back to
+        // the last checkpoint, so a resume evaluates there again, exactly as an
+        // uninterrupted run. The stage's closing evaluation always runs to its end.
+        let never = AtomicBool::new(false);
+        let stop = if stoppable { &STOP } else { &never };
+        let Some(sum) = crate::agent::train::evaluate_or_stop(
+            agent,
+            &mut eval_envs,
+            ev.episodes,
+            train.threads,
+            stop,
+        )?
+        else {
+            return Ok(None);
+        };
         // The score: the success rate, or with `per_object` the worst object's.
         *last_per_object = sum
             .per_label
@@ -1039,7 +1054,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             m.greedy_success = Some(g);
             nets::to_checkpoint(agent, m, at).save(&best_path, true)?;
         }
-        Ok(Some(g))
+        Ok(Some(Some(g)))
     };
     while next < train.episodes && !until_met && !interrupted {
         // Chunks end where a checkpoint or an evaluation is due.
@@ -1125,7 +1140,14 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             } else {
                 chunk_end
             };
-            let g = evaluate(&mut agent, &meta, at, &mut best, &mut per_object)?;
+            if self::fault("interrupt_eval", &s.name) == Some(at) {
+                STOP.store(true, Ordering::SeqCst);
+            }
+            let Some(g) = evaluate(&mut agent, &meta, at, &mut best, &mut per_object, true)? else {
+                interrupted = true;
+                crate::metrics::truncate_csv(&metrics_path, next)?;
+                break;
+            };
             last_eval_at = Some(at);
             last_greedy = g;
             if let Some(last) = chunk_rows.iter_mut().max_by_key(|r| r.metrics.episode) {
@@ -1190,7 +1212,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
     pb.finish_and_clear();
     if !interrupted && train.eval.is_some() && last_eval_at != Some(next) {
         // The policy the stage ends with is a candidate for the best too.
-        let g = evaluate(&mut agent, &meta, next, &mut best, &mut per_object)?;
+        let g = evaluate(&mut agent, &meta, next, &mut best, &mut per_object, false)?.flatten();
         last_greedy = g;
         if reached_at.is_none() && greedy_met(g) {
             reached_at = Some(finished_count);
@@ -1269,10 +1291,17 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
 /// makes stage STAGE panic when episode EPISODE finishes (a stand-in for a bug deep in a
 /// stage, to prove that a panicking stage ends the run instead of hanging it).
 fn fault_episode(stage: &str) -> Option<u64> {
+    fault("panic", stage)
+}
+
+/// Test hook: `CURRICULUM_FAULT=KIND:STAGE:EPISODE`. Kinds: `panic` (the stage panics at
+/// that episode), `interrupt_eval` (a Ctrl-C arrives as the evaluation after that many
+/// episodes starts).
+fn fault(kind: &str, stage: &str) -> Option<u64> {
     let v = std::env::var("CURRICULUM_FAULT").ok()?;
     let mut it = v.splitn(3, ':');
     match (it.next(), it.next(), it.next()) {
-        (Some("panic"), Some(s), Some(e)) if s == stage => e.parse().ok(),
+        (Some(k), Some(s), Some(e)) if k == kind && s == stage => e.parse().ok(),
         _ => None,
     }
 }
