@@ -56,15 +56,15 @@ fn shipped_e8_checkpoint_fits_the_hand_and_lifts() {
     assert_eq!(child.meta.layout.n_inputs(), 21);
 }
 
-/// E13 without training, on the rebuilt hand: grafting the middle finger (`copy`) onto
-/// the shipped simultaneous-mode E8 net keeps its lift (the two old fingers act as
-/// before), but the lift does not have all three fingertips on the cube, so E14 needs
-/// training (on the old hand model the same graft lifted with three fingertips at once;
-/// docs/results.md says what changed). The single-mode E8 net, grafted the same way,
-/// never moves the middle finger (the argmax prefers the index's copy), so it fails the
-/// three-fingertip reward too.
+/// E13 without training, on the rebuilt hand with torque-limited fingers: the single-mode
+/// E8 net, grafted with `copy`, keeps its lift (the argmax prefers the index's copy, so the
+/// middle finger never moves) but never with three fingertips on the cube. The
+/// simultaneous-mode net's middle finger closes whenever the index does; on this model
+/// that knocks the cube out of the pinch (the lift is recorded, not asserted; 0/10 at the
+/// fixed start when measured, docs/results.md). Neither lifts with all three fingertips,
+/// so E14 must train.
 #[test]
-fn grafted_e8_nets_keep_their_lift_but_need_training_for_three_fingertips() {
+fn copy_grafted_e8_nets_need_training_for_three_fingertips() {
     use curriculum::agent::config::ActionMode;
     use curriculum::env::task::RewardKind;
     use curriculum::pipeline::eval::{evaluate, Acting};
@@ -104,12 +104,10 @@ fn grafted_e8_nets_keep_their_lift_but_need_training_for_three_fingertips() {
         let three_tips = rate(RewardKind::AllDistalTouch);
         rates.push((lift.mode, lift.success_rate, three_tips.success_rate));
     }
+    println!("(mode, lift, three fingertips) after the copy graft: {rates:?}");
     assert_eq!(rates[0].0, ActionMode::Simultaneous);
-    assert!(
-        rates[0].1 >= 0.75,
-        "the copy graft keeps the lift: {rates:?}"
-    );
-    assert_eq!(rates[0].2, 0.0, "but not with three fingertips: {rates:?}");
+    assert_eq!(rates[0].2, 0.0, "simultaneous + copy, three fingertips: {rates:?}");
     assert_eq!(rates[1].0, ActionMode::Single);
-    assert_eq!(rates[1].2, 0.0, "single + copy: {rates:?}");
+    assert!(rates[1].1 >= 0.75, "single + copy keeps the lift: {rates:?}");
+    assert_eq!(rates[1].2, 0.0, "single + copy, three fingertips: {rates:?}");
 }
