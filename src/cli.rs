@@ -88,6 +88,10 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Hyperparameter search over one stage of a curriculum: grid, random or bayes
+    /// (a sweep file, see docs/sweeps.md). Trials are ordinary stage runs; a rerun skips
+    /// finished trials and resumes an interrupted one.
+    Sweep(SweepArgs),
     /// Measure speed (physics, env, agent) for docs/performance.md.
     Bench {
         /// What to measure: env, agent, e2e (training on E8) or all.
@@ -145,6 +149,25 @@ pub struct RunArgs {
     /// `1-5`, `1,4,9` (overrides the file's `seeds:`).
     #[arg(long)]
     pub seeds: Option<String>,
+    /// Where checkpoints are written.
+    #[arg(long, default_value = "checkpoints")]
+    pub checkpoints: PathBuf,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct SweepArgs {
+    /// The sweep file (sweeps/*.yaml).
+    pub file: PathBuf,
+    /// Trials at once. Default: as many as keep jobs x the stage's `threads` within
+    /// this machine's cores (at least 1).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Validate, show the ancestors' plan and the trials that would run; train nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Print the trials' table and the best trial (with its CI over seeds); run nothing.
+    #[arg(long, conflicts_with = "dry_run")]
+    pub report: bool,
     /// Where checkpoints are written.
     #[arg(long, default_value = "checkpoints")]
     pub checkpoints: PathBuf,

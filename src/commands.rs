@@ -53,6 +53,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             Ok(0)
         }
         Command::Eval(a) => eval(&a),
+        Command::Sweep(a) => crate::sweep::command(&a),
         Command::Render(a) => render(&a),
         Command::Graft(a) => graft(&a),
         Command::Export { from, out, force } => {

@@ -23,3 +23,4 @@ pub mod render;
 pub mod replay;
 pub mod report;
 pub mod surgery;
+pub mod sweep;
