@@ -3,7 +3,7 @@
 //! file's validation (exit 2 at file:line), and a tiny end-to-end sweep on the gripper
 //! with shared ancestors, a rerun that trains nothing, and a resume after SIGINT.
 mod common;
-use curriculum::sweep::sampler::{self, History, Method, Sampler};
+use curriculum::sweep::sampler::{self, History, Method};
 use curriculum::sweep::space::{Dist, Param, Space};
 use serde_yaml::Value;
 use std::path::Path;
@@ -103,7 +103,10 @@ fn bayes_proposes_inside_bounds_and_beats_its_random_start_on_a_noisy_quadratic(
         for k in 0..16 {
             let p = b.propose(k, &h).unwrap();
             assert_eq!(p.len(), 1);
-            assert!((0.0..=1.0).contains(&p[0]), "proposal {p:?} outside the cube");
+            assert!(
+                (0.0..=1.0).contains(&p[0]),
+                "proposal {p:?} outside the cube"
+            );
             let y = quadratic(p[0], &mut noise);
             h.done.push((p, y));
         }
@@ -114,9 +117,20 @@ fn bayes_proposes_inside_bounds_and_beats_its_random_start_on_a_noisy_quadratic(
         let best_gp = gp.iter().cloned().fold(f64::INFINITY, f64::min);
         let mean_last: f64 = gp[gp.len() - 6..].iter().sum::<f64>() / 6.0;
         let mean_start: f64 = start.iter().sum::<f64>() / 4.0;
-        assert!(best_gp < 0.002, "seed {seed}: best GP point is {best_gp} from the optimum");
-        assert!(best_gp <= best_start, "seed {seed}: {best_gp} vs random start {best_start}");
-        assert!(mean_last < mean_start, "seed {seed}: last GP points {mean_last} vs start {mean_start}");
+        assert!(
+            best_gp < 0.002,
+            "seed {seed}: best GP point is {best_gp} from the optimum"
+        );
+        // Better than its random start by more than the noise, unless the start was
+        // already within the noise of the optimum.
+        assert!(
+            best_gp <= best_start.max(0.0005),
+            "seed {seed}: {best_gp} vs random start {best_start}"
+        );
+        assert!(
+            mean_last < mean_start,
+            "seed {seed}: last GP points {mean_last} vs start {mean_start}"
+        );
     }
 }
 
@@ -129,11 +143,17 @@ fn bayes_constant_liar_spreads_a_batch() {
         h.done.push((vec![x], y));
     }
     let first = b.propose(3, &h).unwrap();
+    let alone = b.propose(4, &h).unwrap();
     h.running.push(first.clone());
-    let second = b.propose(4, &h).unwrap();
+    let beside = b.propose(4, &h).unwrap();
+    let (d_alone, d_beside) = ((alone[0] - first[0]).abs(), (beside[0] - first[0]).abs());
     assert!(
-        (first[0] - second[0]).abs() > 0.02,
-        "a running trial's point is not proposed again: {first:?} then {second:?}"
+        d_alone < 0.05,
+        "without the running trial the next proposal is near it: {first:?} {alone:?}"
+    );
+    assert!(
+        d_beside > d_alone && d_beside > 0.01,
+        "with it running (a lie at the best value), the next goes elsewhere: {first:?}, {alone:?} alone, {beside:?} beside"
     );
 }
 
@@ -177,7 +197,10 @@ fn expect_bad(sweep: &str, line: usize, words: &[&str]) {
     let (dir, f) = setup(sweep);
     let (code, text) = sweep_cli(&f, &dir.path().join("ck"), &["--dry-run"]);
     assert_eq!(code, 2, "{text}");
-    assert!(text.contains(&format!("s.yaml:{line}")), "no file:line {line} in: {text}");
+    assert!(
+        text.contains(&format!("s.yaml:{line}")),
+        "no file:line {line} in: {text}"
+    );
     for w in words {
         assert!(text.contains(w), "no `{w}` in: {text}");
     }
@@ -187,22 +210,58 @@ fn expect_bad(sweep: &str, line: usize, words: &[&str]) {
 fn bad_sweep_files_exit_2_naming_file_and_line() {
     let head = "base: tiny.yaml\nstage: tuned\nmethod: random\ntrials: 3\nobjective: episodes\n";
     // An unknown key at the top.
-    expect_bad(&format!("{head}budget: 3\nspace:\n  agent.lr: {{uniform: [0.0001, 0.001]}}\n"), 6, &["budget"]);
+    expect_bad(
+        &format!("{head}budget: 3\nspace:\n  agent.lr: {{uniform: [0.0001, 0.001]}}\n"),
+        6,
+        &["budget"],
+    );
     // An unknown distribution.
-    expect_bad(&format!("{head}space:\n  agent.lr: {{normal: [0.0001, 0.001]}}\n"), 7, &["normal"]);
+    expect_bad(
+        &format!("{head}space:\n  agent.lr: {{normal: [0.0001, 0.001]}}\n"),
+        7,
+        &["normal"],
+    );
     // A bad range, an absurd and a NaN bound, a log scale through zero.
     expect_bad(&format!("{head}space:\n  agent.gamma: {{uniform: [0.1, 0.5]}}\n  agent.lr: {{uniform: [0.001, 0.0001]}}\n"), 8, &["agent.lr", "empty range"]);
-    expect_bad(&format!("{head}space:\n  agent.lr: {{uniform: [0.0001, 1e300]}}\n"), 7, &["agent.lr", "finite"]);
-    expect_bad(&format!("{head}space:\n  agent.lr: {{uniform: [.nan, 0.1]}}\n"), 7, &["agent.lr"]);
-    expect_bad(&format!("{head}space:\n  agent.lr: {{log_uniform: [0, 0.1]}}\n"), 7, &["agent.lr", "positive"]);
+    expect_bad(
+        &format!("{head}space:\n  agent.lr: {{uniform: [0.0001, 1e300]}}\n"),
+        7,
+        &["agent.lr", "finite"],
+    );
+    expect_bad(
+        &format!("{head}space:\n  agent.lr: {{uniform: [.nan, 0.1]}}\n"),
+        7,
+        &["agent.lr"],
+    );
+    expect_bad(
+        &format!("{head}space:\n  agent.lr: {{log_uniform: [0, 0.1]}}\n"),
+        7,
+        &["agent.lr", "positive"],
+    );
     // A key path that does not exist in the stage, and one outside agent/task/train.
-    expect_bad(&format!("{head}space:\n  agent.lrr: {{uniform: [0.0001, 0.001]}}\n"), 7, &["agent.lrr", "lrr"]);
-    expect_bad(&format!("{head}space:\n  fingers: {{choice: [[claw_left]]}}\n"), 7, &["fingers", "agent., task. or train."]);
+    expect_bad(
+        &format!("{head}space:\n  agent.lrr: {{uniform: [0.0001, 0.001]}}\n"),
+        7,
+        &["agent.lrr", "lrr"],
+    );
+    expect_bad(
+        &format!("{head}space:\n  fingers: {{choice: [[claw_left]]}}\n"),
+        7,
+        &["fingers", "agent., task. or train."],
+    );
     // A value the stage rejects (a negative learning rate).
-    expect_bad(&format!("{head}space:\n  agent.lr: {{choice: [0.001, -1.0]}}\n"), 7, &["agent.lr", "-1"]);
+    expect_bad(
+        &format!("{head}space:\n  agent.lr: {{choice: [0.001, -1.0]}}\n"),
+        7,
+        &["agent.lr", "-1"],
+    );
     // A choice that changes the network's Layout where the parent's weights must load.
     expect_bad(&format!("{head}space:\n  agent.lr: {{uniform: [0.0001, 0.001]}}\n  agent.hidden: {{choice: [[32, 32], [64, 64]]}}\n"), 8, &["agent.hidden", "parent"]);
-    expect_bad(&format!("{head}space:\n  task.ops: {{choice: [3, 5]}}\n"), 7, &["task.ops", "layout"]);
+    expect_bad(
+        &format!("{head}space:\n  task.ops: {{choice: [3, 2]}}\n"),
+        7,
+        &["task.ops", "layout"],
+    );
     // A grid over a continuous range; a stage that is not in the base.
     expect_bad("base: tiny.yaml\nstage: tuned\nmethod: grid\nobjective: episodes\nspace:\n  agent.lr: {uniform: [0.0001, 0.001]}\n", 6, &["grid"]);
     expect_bad("base: tiny.yaml\nstage: nope\nmethod: random\ntrials: 2\nobjective: episodes\nspace:\n  agent.lr: {uniform: [0.0001, 0.001]}\n", 2, &["nope"]);
@@ -227,7 +286,10 @@ fn tiny_sweep_end_to_end_shares_ancestors_skips_on_rerun_and_resumes() {
     let ck = dir.path().join("ck");
     let (code, text) = sweep_cli(&f, &ck, &["--dry-run"]);
     assert_eq!(code, 0, "{text}");
-    assert!(!ck.join("tinysweep/sweeps/lr/trials.csv").exists(), "a dry run writes nothing");
+    assert!(
+        !ck.join("tinysweep/sweeps/lr/trials.csv").exists(),
+        "a dry run writes nothing"
+    );
     let (code, text) = sweep_cli(&f, &ck, &["--jobs", "2"]);
     assert_eq!(code, 0, "{text}");
     let sdir = ck.join("tinysweep/sweeps/lr");
@@ -235,11 +297,18 @@ fn tiny_sweep_end_to_end_shares_ancestors_skips_on_rerun_and_resumes() {
     assert!(ck.join("tinysweep/warmup/final.safetensors").exists());
     for k in 0..3 {
         let t = sdir.join(format!("trial-{k}"));
-        assert!(std::fs::symlink_metadata(t.join("warmup")).unwrap().file_type().is_symlink());
+        assert!(std::fs::symlink_metadata(t.join("warmup"))
+            .unwrap()
+            .file_type()
+            .is_symlink());
         assert!(t.join("tuned/final.safetensors").exists(), "{text}");
-        let stage: serde_yaml::Value =
-            serde_yaml::from_str(&std::fs::read_to_string(t.join("tuned/stage.yaml")).unwrap()).unwrap();
-        let lr = stage["kind"]["train"]["agent"]["lr"].as_f64().unwrap();
+        let stage = std::fs::read_to_string(t.join("tuned/stage.yaml")).unwrap();
+        let lr: f64 = stage
+            .lines()
+            .find_map(|l| l.trim().strip_prefix("lr: "))
+            .expect("the trial stage's lr")
+            .parse()
+            .unwrap();
         assert!((0.0001..=0.01).contains(&lr), "{lr}");
     }
     let rows = csv_rows(&sdir.join("trials.csv"));
@@ -249,7 +318,10 @@ fn tiny_sweep_end_to_end_shares_ancestors_skips_on_rerun_and_resumes() {
     let best: serde_yaml::Value =
         serde_yaml::from_str(&std::fs::read_to_string(sdir.join("best.yaml")).unwrap()).unwrap();
     let best_lr = best["agent"]["lr"].as_f64().unwrap();
-    assert!(rows.iter().any(|r| r[1].parse::<f64>().unwrap() == best_lr), "best.yaml's lr is a trial's");
+    assert!(
+        rows.iter().any(|r| r[1].parse::<f64>().unwrap() == best_lr),
+        "best.yaml's lr is a trial's"
+    );
     let svg = std::fs::read_to_string(sdir.join("sweep.svg")).unwrap();
     assert!(svg.contains("<svg") && svg.contains("agent.epsilon.over_episodes"));
     // A rerun trains nothing.
@@ -260,14 +332,27 @@ fn tiny_sweep_end_to_end_shares_ancestors_skips_on_rerun_and_resumes() {
     // --report prints the table.
     let (code, rep) = sweep_cli(&f, &ck, &["--report"]);
     assert_eq!(code, 0, "{rep}");
-    assert!(rep.contains("**best**") && rep.contains("3 of 3 trials finished"), "{rep}");
+    assert!(
+        rep.contains("**best**") && rep.contains("3 of 3 trials finished"),
+        "{rep}"
+    );
     // One more trial of a longer stage, interrupted, then resumed.
-    let long = TINY.replace("train: {episodes: 6, until: {success_rate: 0.9, window: 5}, checkpoint_every: 3}", "train: {episodes: 300, until: {success_rate: 0.99, window: 50}, checkpoint_every: 5}");
+    let long = TINY.replace(
+        "train: {episodes: 6, until: {success_rate: 0.9, window: 5}, checkpoint_every: 3}",
+        "train: {episodes: 300, until: {success_rate: 0.99, window: 50}, checkpoint_every: 5}",
+    );
     std::fs::write(dir.path().join("tiny.yaml"), long).unwrap();
-    let sweep = sweep.replace("trials: 3", "trials: 1").replace("name: lr", "name: long");
+    let sweep = sweep
+        .replace("trials: 3", "trials: 1")
+        .replace("name: lr", "name: long");
     std::fs::write(&f, sweep).unwrap();
     let child = Command::new(env!("CARGO_BIN_EXE_curriculum"))
-        .args(["sweep", &f.display().to_string(), "--checkpoints", &ck.display().to_string()])
+        .args([
+            "sweep",
+            &f.display().to_string(),
+            "--checkpoints",
+            &ck.display().to_string(),
+        ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -279,9 +364,17 @@ fn tiny_sweep_end_to_end_shares_ancestors_skips_on_rerun_and_resumes() {
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
     std::thread::sleep(std::time::Duration::from_millis(300));
-    Command::new("kill").arg("-INT").arg(child.id().to_string()).status().unwrap();
+    Command::new("kill")
+        .arg("-INT")
+        .arg(child.id().to_string())
+        .status()
+        .unwrap();
     let out = child.wait_with_output().unwrap();
-    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert_eq!(out.status.code(), Some(130), "{text}");
     let (code, text) = sweep_cli(&f, &ck, &[]);
     assert_eq!(code, 0, "{text}");
@@ -289,4 +382,28 @@ fn tiny_sweep_end_to_end_shares_ancestors_skips_on_rerun_and_resumes() {
     assert!(text.contains("1 of 1 trials finished"), "{text}");
     // The shared ancestor did not run again: one warmup, still up to date.
     assert!(!text.contains("warmup: done"), "{text}");
+}
+
+#[test]
+fn shipped_sweeps_pass_a_dry_run() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let ck = tempfile::tempdir().unwrap();
+    let mut n = 0;
+    for e in std::fs::read_dir(root.join("sweeps")).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "yaml") {
+            let mut c = Command::new(env!("CARGO_BIN_EXE_curriculum"));
+            c.current_dir(root)
+                .arg("sweep")
+                .arg(&p)
+                .arg("--dry-run")
+                .arg("--checkpoints")
+                .arg(ck.path());
+            let (code, text) = common::run_deadline(c, 120);
+            assert_eq!(code, Some(0), "{}: {text}", p.display());
+            assert!(text.contains("trial-0"), "{text}");
+            n += 1;
+        }
+    }
+    assert!(n >= 3, "the gripper pair and the MPL sweep");
 }

@@ -57,15 +57,17 @@ fn big_phi(z: f64) -> f64 {
 fn erfc(x: f64) -> f64 {
     let z = x.abs();
     let t = 1.0 / (1.0 + 0.5 * z);
-    let r = t * (-z * z - 1.265_512_23
-        + t * (1.000_023_68
-            + t * (0.374_091_96
-                + t * (0.096_784_18
-                    + t * (-0.186_288_06
-                        + t * (0.278_868_07
-                            + t * (-1.135_203_98
-                                + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
-        .exp();
+    let r = t
+        * (-z * z - 1.265_512_23
+            + t * (1.000_023_68
+                + t * (0.374_091_96
+                    + t * (0.096_784_18
+                        + t * (-0.186_288_06
+                            + t * (0.278_868_07
+                                + t * (-1.135_203_98
+                                    + t * (1.488_515_87
+                                        + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
+            .exp();
     if x >= 0.0 {
         r
     } else {
@@ -118,11 +120,7 @@ impl Surrogate {
 
 impl BayesSampler {
     fn gp_proposal(&self, k: usize, h: &History) -> Result<Vec<f64>, String> {
-        let best = h
-            .done
-            .iter()
-            .map(|(_, y)| *y)
-            .fold(f64::INFINITY, f64::min);
+        let best = h.done.iter().map(|(_, y)| *y).fold(f64::INFINITY, f64::min);
         let mut x: Vec<Vec<f64>> = h.done.iter().map(|(p, _)| p.clone()).collect();
         let mut y: Vec<f64> = h.done.iter().map(|(_, v)| *v).collect();
         // Constant liar: every running trial is assumed to come in at the best so far.
@@ -155,13 +153,16 @@ impl BayesSampler {
             .zip(&var)
             .map(|(&m, &v)| expected_improvement(m, v, best))
             .enumerate()
-            .fold((0, f64::NEG_INFINITY), |acc, (i, e)| {
-                if e > acc.1 {
-                    (i, e)
-                } else {
-                    acc
-                }
-            });
+            .fold(
+                (0, f64::NEG_INFINITY),
+                |acc, (i, e)| {
+                    if e > acc.1 {
+                        (i, e)
+                    } else {
+                        acc
+                    }
+                },
+            );
         if !ei.is_finite() {
             return Err("expected improvement is not finite".into());
         }

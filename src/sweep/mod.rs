@@ -36,7 +36,10 @@ pub fn command(a: &crate::cli::SweepArgs) -> anyhow::Result<i32> {
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = sw
-        .derive(&sw.space.decode(&vec![0.5; sw.space.dims()]), sw.seeds.first().copied())
+        .derive(
+            &sw.space.decode(&vec![0.5; sw.space.dims()]),
+            sw.seeds.first().copied(),
+        )
         .map(|c| c.max_threads())
         .unwrap_or(1);
     let jobs = a.jobs.unwrap_or((cores / threads).max(1));

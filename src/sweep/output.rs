@@ -10,7 +10,7 @@ use std::path::Path;
 /// One seed of one trial.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SeedRow {
-    /// None: the base's one seed (shown as the stage's seed).
+    /// The curriculum seed this row ran with.
     pub seed: u64,
     pub value: Option<f64>,
     pub seconds: f64,
@@ -46,7 +46,6 @@ pub fn collect_one(sw: &Sweep, root: &Path, p: &Proposal) -> anyhow::Result<Tria
         let tc = sw
             .trial_curriculum(p.trial, &p.values, seed)
             .map_err(crate::commands::bad_input)?;
-        let stage_seed = tc.stage(&sw.stage).map(|s| s.seed).unwrap_or_default();
         let row = match crate::report::seed_result(&tc, root, &sw.stage)? {
             Some(r) => SeedRow {
                 seed: seed.unwrap_or(tc.seed),
@@ -61,7 +60,6 @@ pub fn collect_one(sw: &Sweep, root: &Path, p: &Proposal) -> anyhow::Result<Tria
                 status: "not run".into(),
             },
         };
-        let _ = stage_seed;
         seeds.push(row);
     }
     let vals: Vec<f64> = seeds.iter().filter_map(|s| s.value).collect();
@@ -140,7 +138,10 @@ pub fn trials_csv(sw: &Sweep, results: &[TrialResult]) -> String {
         s.push(',');
         s.push_str(&csv_field(&p.path));
     }
-    s.push_str(&format!(",seed,objective_{},wall_seconds,status\n", sw.objective.name()));
+    s.push_str(&format!(
+        ",seed,objective_{},wall_seconds,status\n",
+        sw.objective.name()
+    ));
     for t in results {
         for r in &t.seeds {
             s.push_str(&t.trial.to_string());
@@ -181,7 +182,11 @@ pub fn best_yaml(sw: &Sweep, results: &[TrialResult]) -> Option<String> {
 pub fn write_all(sw: &Sweep, root: &Path, results: &[TrialResult]) -> anyhow::Result<()> {
     let dir = sw.dir(root);
     std::fs::create_dir_all(&dir)?;
-    crate::checkpoint::write_atomic(&dir.join("trials.csv"), trials_csv(sw, results).as_bytes(), true)?;
+    crate::checkpoint::write_atomic(
+        &dir.join("trials.csv"),
+        trials_csv(sw, results).as_bytes(),
+        true,
+    )?;
     if let Some(b) = best_yaml(sw, results) {
         crate::checkpoint::write_atomic(&dir.join("best.yaml"), b.as_bytes(), true)?;
     }
@@ -220,7 +225,12 @@ pub fn plot(sw: &Sweep, results: &[TrialResult], path: &Path) -> anyhow::Result<
     let root = SVGBackend::new(path, (900, 300 * (d as u32 + 1))).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(
-        &format!("sweep {} ({}, {} trials)", sw.name, sw.method.name(), results.len()),
+        &format!(
+            "sweep {} ({}, {} trials)",
+            sw.name,
+            sw.method.name(),
+            results.len()
+        ),
         ("sans-serif", 20),
     )?;
     let panels = root.split_evenly((d + 1, 1));
@@ -230,7 +240,9 @@ pub fn plot(sw: &Sweep, results: &[TrialResult], path: &Path) -> anyhow::Result<
         .collect();
     let (mut lo, mut hi) = pts
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (_, v)| (a.min(*v), b.max(*v)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (_, v)| {
+            (a.min(*v), b.max(*v))
+        });
     if !lo.is_finite() {
         (lo, hi) = (0.0, 1.0);
     }
@@ -254,7 +266,10 @@ pub fn plot(sw: &Sweep, results: &[TrialResult], path: &Path) -> anyhow::Result<
             .x_label_formatter(&|x| format!("{x:.0}"))
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
-        chart.draw_series(pts.iter().map(|(t, v)| Circle::new((t.trial as f64, *v), 4, blue.filled())))?;
+        chart.draw_series(
+            pts.iter()
+                .map(|(t, v)| Circle::new((t.trial as f64, *v), 4, blue.filled())),
+        )?;
         let bsf = best_so_far(sw, results);
         let mut line: Vec<(f64, f64)> = Vec::new();
         for (k, b) in &bsf {
@@ -279,7 +294,12 @@ pub fn plot(sw: &Sweep, results: &[TrialResult], path: &Path) -> anyhow::Result<
             .x_label_area_size(30)
             .y_label_area_size(60)
             .caption(
-                format!("{} ({}){}", p.path, kind(&p.dist), if p.dist.is_log() { ", log scale" } else { "" }),
+                format!(
+                    "{} ({}){}",
+                    p.path,
+                    kind(&p.dist),
+                    if p.dist.is_log() { ", log scale" } else { "" }
+                ),
                 ("sans-serif", 15),
             )
             .build_cartesian_2d(x0..x1, lo..hi)?;
@@ -289,10 +309,18 @@ pub fn plot(sw: &Sweep, results: &[TrialResult], path: &Path) -> anyhow::Result<
             .x_label_formatter(&move |x| label(&dist, *x))
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
-        chart.draw_series(xs.iter().zip(&pts).map(|(x, (_, v))| Circle::new((*x, *v), 4, blue.filled())))?;
+        chart.draw_series(
+            xs.iter()
+                .zip(&pts)
+                .map(|(x, (_, v))| Circle::new((*x, *v), 4, blue.filled())),
+        )?;
         if let Some(b) = best(sw, results) {
             let bx = axis(&p.dist, b.point[i]);
-            chart.draw_series(std::iter::once(Circle::new((bx, b.objective.expect("best")), 6, orange.filled())))?;
+            chart.draw_series(std::iter::once(Circle::new(
+                (bx, b.objective.expect("best")),
+                6,
+                orange.filled(),
+            )))?;
         }
     }
     root.present()?;
@@ -348,14 +376,21 @@ pub fn report_text(sw: &Sweep, results: &[TrialResult]) -> String {
     for p in &sw.space.params {
         s.push_str(&format!(" {} |", p.path));
     }
-    s.push_str(&format!(" {} | per seed | wall s | status |\n|---|", sw.objective.name()));
+    s.push_str(&format!(
+        " {} | per seed | wall s | status |\n|---|",
+        sw.objective.name()
+    ));
     for _ in &sw.space.params {
         s.push_str("---|");
     }
     s.push_str("---|---|---|---|\n");
     let best_k = best(sw, results).map(|b| b.trial);
     for t in results {
-        let mark = if Some(t.trial) == best_k { " **best**" } else { "" };
+        let mark = if Some(t.trial) == best_k {
+            " **best**"
+        } else {
+            ""
+        };
         s.push_str(&format!("| {}{mark} |", t.trial));
         for v in &t.values {
             s.push_str(&format!(" {} |", show_value(v)));
@@ -366,7 +401,11 @@ pub fn report_text(sw: &Sweep, results: &[TrialResult]) -> String {
         s.push_str(&format!(
             " {} | {} | {:.0} | {} |\n",
             show_objective(sw, t.objective),
-            t.seeds.iter().map(|r| show_objective(sw, r.value)).collect::<Vec<_>>().join(", "),
+            t.seeds
+                .iter()
+                .map(|r| show_objective(sw, r.value))
+                .collect::<Vec<_>>()
+                .join(", "),
             t.seeds.iter().map(|r| r.seconds).sum::<f64>(),
             st.join(", ")
         ));
@@ -385,7 +424,13 @@ pub fn report_text(sw: &Sweep, results: &[TrialResult]) -> String {
             ));
             let vals: Vec<f64> = b.seeds.iter().filter_map(|r| r.value).collect();
             if vals.len() >= 2 {
-                let (lo, hi) = stats::bootstrap_ci(&vals, stats::mean, crate::report::RESAMPLES, 0.95, 20211206);
+                let (lo, hi) = stats::bootstrap_ci(
+                    &vals,
+                    stats::mean,
+                    crate::report::RESAMPLES,
+                    0.95,
+                    20211206,
+                );
                 s.push_str(&format!(
                     ", mean over {} seeds with 95% bootstrap CI [{}, {}]",
                     vals.len(),

@@ -81,7 +81,11 @@ impl Proposals {
     }
     fn save(&self, sw: &Sweep, root: &Path) -> anyhow::Result<()> {
         let path = Self::path(sw, root);
-        crate::checkpoint::write_atomic(&path, serde_json::to_string_pretty(self)?.as_bytes(), true)?;
+        crate::checkpoint::write_atomic(
+            &path,
+            serde_json::to_string_pretty(self)?.as_bytes(),
+            true,
+        )?;
         Ok(())
     }
 }
@@ -103,7 +107,11 @@ impl SweepGuard {
     fn acquire(dir: &Path) -> anyhow::Result<SweepGuard> {
         let path = dir.join(".sweep.pid");
         for _ in 0..2 {
-            match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
                 Ok(mut f) => {
                     use std::io::Write;
                     writeln!(f, "{}", std::process::id())?;
@@ -123,7 +131,10 @@ impl SweepGuard {
                 Err(e) => return Err(anyhow::anyhow!("{}: {e}", path.display())),
             }
         }
-        Err(anyhow::anyhow!("{}: could not take the sweep lock", path.display()))
+        Err(anyhow::anyhow!(
+            "{}: could not take the sweep lock",
+            path.display()
+        ))
     }
 }
 
@@ -136,14 +147,26 @@ impl Drop for SweepGuard {
 /// Make a trial folder see the shared ancestors: a relative symlink per ancestor stage
 /// folder, and their lock entries copied from the ancestors' lock (refreshed every time,
 /// so a rerun ancestor makes the trial rerun as "parent checkpoint changed").
-fn link_ancestors(sw: &Sweep, trial: &crate::pipeline::spec::Curriculum, seed: Option<u64>, root: &Path) -> anyhow::Result<()> {
-    let Some(anc) = sw.ancestors_curriculum(seed).map_err(crate::commands::bad_input)? else {
+fn link_ancestors(
+    sw: &Sweep,
+    trial: &crate::pipeline::spec::Curriculum,
+    seed: Option<u64>,
+    root: &Path,
+) -> anyhow::Result<()> {
+    let Some(anc) = sw
+        .ancestors_curriculum(seed)
+        .map_err(crate::commands::bad_input)?
+    else {
         return Ok(());
     };
     let tdir = curriculum_dir(trial, root);
     std::fs::create_dir_all(&tdir)?;
     // From the trial folder up to `<root>/<curriculum>/`, then down to the ancestors'.
-    let ups = trial.seed_dir.as_deref().map(|d| d.split('/').count()).unwrap_or(0);
+    let ups = trial
+        .seed_dir
+        .as_deref()
+        .map(|d| d.split('/').count())
+        .unwrap_or(0);
     let mut rel = PathBuf::new();
     for _ in 0..ups {
         rel.push("..");
@@ -234,7 +257,10 @@ pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
     runner::install_interrupt_handler();
     // The shared ancestors first.
     for seed in sw.seed_list() {
-        if let Some(anc) = sw.ancestors_curriculum(seed).map_err(crate::commands::bad_input)? {
+        if let Some(anc) = sw
+            .ancestors_curriculum(seed)
+            .map_err(crate::commands::bad_input)?
+        {
             println!("ancestors of `{}` ({}):", sw.stage, sw.ancestors.join(", "));
             let r = runner::run(
                 &anc,
@@ -270,17 +296,26 @@ pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
             let p = match props.trials.get(k) {
                 Some(p) => p.clone(),
                 None if sw.method == sampler::Method::Bayes && k >= sw.initial => {
-                    println!("  trial-{k:<4} (proposed by the GP once {} trials are done)", sw.initial);
+                    println!(
+                        "  trial-{k:<4} (proposed by the GP once {} trials are done)",
+                        sw.initial
+                    );
                     continue;
                 }
                 None => {
                     let point = s.propose(k, &History::default()).expect("a point");
-                    Proposal { trial: k, values: sw.space.decode(&point), point, how: String::new() }
+                    Proposal {
+                        trial: k,
+                        values: sw.space.decode(&point),
+                        point,
+                        how: String::new(),
+                    }
                 }
             };
             // Each trial's curriculum is derived (and so validated) here.
             for seed in sw.seed_list() {
-                sw.trial_curriculum(k, &p.values, seed).map_err(crate::commands::bad_input)?;
+                sw.trial_curriculum(k, &p.values, seed)
+                    .map_err(crate::commands::bad_input)?;
             }
             println!("  trial-{k:<4} {}", output::show_params(sw, &p.values));
         }
@@ -318,7 +353,12 @@ pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
     std::thread::scope(|scope| {
         let (tx, rx) = std::sync::mpsc::channel::<(usize, anyhow::Result<(bool, bool)>)>();
         loop {
-            while error.is_none() && !report.interrupted && !STOP.load(Ordering::SeqCst) && running.len() < jobs && next < sw.trials {
+            while error.is_none()
+                && !report.interrupted
+                && !STOP.load(Ordering::SeqCst)
+                && running.len() < jobs
+                && next < sw.trials
+            {
                 let k = next;
                 let p = match props.trials.get(k) {
                     Some(p) => p.clone(),
@@ -326,14 +366,24 @@ pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
                         let history = History {
                             done: done
                                 .iter()
-                                .filter_map(|(k, y)| Some((props.trials[*k].point.clone(), sw.objective.to_loss((*y)?))))
+                                .filter_map(|(k, y)| {
+                                    Some((
+                                        props.trials[*k].point.clone(),
+                                        sw.objective.to_loss((*y)?),
+                                    ))
+                                })
                                 .collect(),
                             running: running.values().cloned().collect(),
                         };
                         let Some(point) = sampler.propose(k, &history) else {
                             break;
                         };
-                        let p = Proposal { trial: k, values: sw.space.decode(&point), point, how: sampler.note() };
+                        let p = Proposal {
+                            trial: k,
+                            values: sw.space.decode(&point),
+                            point,
+                            how: sampler.note(),
+                        };
                         props.trials.push(p.clone());
                         if let Err(e) = props.save(sw, &opts.root) {
                             error = Some(e);
@@ -347,13 +397,19 @@ pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
                 say(&format!(
                     "trial-{k}: {}{}",
                     output::show_params(sw, &p.values),
-                    if p.how.is_empty() { String::new() } else { format!("  ({})", p.how) }
+                    if p.how.is_empty() {
+                        String::new()
+                    } else {
+                        format!("  ({})", p.how)
+                    }
                 ));
                 let tx = tx.clone();
                 let multi = &multi;
                 scope.spawn(move || {
-                    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_trial(sw, &p, opts, multi)))
-                        .unwrap_or_else(|_| Err(anyhow::anyhow!("trial-{} panicked", p.trial)));
+                    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        run_trial(sw, &p, opts, multi)
+                    }))
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("trial-{} panicked", p.trial)));
                     let _ = tx.send((p.trial, r));
                 });
             }

@@ -34,7 +34,11 @@ impl Dist {
         const KINDS: &str = "uniform, log_uniform, int_uniform, choice or grid";
         let m = match v {
             serde_yaml::Value::Mapping(m) if m.len() == 1 => m,
-            _ => return Err(format!("give one distribution as a one-key map: {{KIND: ...}} with KIND {KINDS}")),
+            _ => {
+                return Err(format!(
+                    "give one distribution as a one-key map: {{KIND: ...}} with KIND {KINDS}"
+                ))
+            }
         };
         let (k, x) = m.iter().next().expect("one entry");
         let kind = k.as_str().unwrap_or_default();
@@ -51,7 +55,11 @@ impl Dist {
             "choice" | "grid" => {
                 let list = serde_yaml::from_value::<Vec<serde_yaml::Value>>(x.clone())
                     .map_err(|e| format!("{kind}: give a list of values ({e})"))?;
-                Ok(if kind == "grid" { Dist::Grid(list) } else { Dist::Choice(list) })
+                Ok(if kind == "grid" {
+                    Dist::Grid(list)
+                } else {
+                    Dist::Choice(list)
+                })
             }
             other => Err(format!("unknown distribution `{other}`: use {KINDS}")),
         }
@@ -126,7 +134,11 @@ impl Dist {
 
     /// The value at coordinate `u` in `[0, 1]` (clamped).
     pub fn decode(&self, u: f64) -> serde_yaml::Value {
-        let u = if u.is_finite() { u.clamp(0.0, 1.0) } else { 0.5 };
+        let u = if u.is_finite() {
+            u.clamp(0.0, 1.0)
+        } else {
+            0.5
+        };
         let index = |n: usize| ((u * n as f64).floor() as usize).min(n - 1);
         match self {
             Dist::Uniform([lo, hi]) => (lo + u * (hi - lo)).into(),
@@ -228,7 +240,10 @@ pub fn show_value(v: &serde_yaml::Value) -> String {
         serde_yaml::Value::Bool(b) => b.to_string(),
         serde_yaml::Value::Null => "null".into(),
         serde_yaml::Value::Sequence(s) => {
-            format!("[{}]", s.iter().map(show_value).collect::<Vec<_>>().join(", "))
+            format!(
+                "[{}]",
+                s.iter().map(show_value).collect::<Vec<_>>().join(", ")
+            )
         }
         other => serde_json::to_string(other).unwrap_or_default(),
     }

@@ -119,11 +119,13 @@ fn find_line(text: &str, section: Option<&str>, key: &str) -> Option<usize> {
             .position(|l| !l.starts_with(' ') && hit(l))
             .map(|i| i + 1),
         Some(s) => {
-            let start = lines
-                .iter()
-                .position(|l| l.starts_with(&format!("{s}:")))?;
+            let start = lines.iter().position(|l| l.starts_with(&format!("{s}:")))?;
             (start + 1..lines.len())
-                .take_while(|&i| lines[i].starts_with(' ') || lines[i].trim().is_empty() || lines[i].starts_with('#'))
+                .take_while(|&i| {
+                    lines[i].starts_with(' ')
+                        || lines[i].trim().is_empty()
+                        || lines[i].starts_with('#')
+                })
                 .find(|&i| hit(lines[i]))
                 .or_else(|| {
                     // A flow map on the section's own line: `fixed: {a.b: 1}`.
@@ -141,7 +143,11 @@ fn yaml_error(file: &str, e: &serde_yaml::Error) -> SpecError {
         line: e.location().map(|l| format!("{}:{}", l.line(), l.column())),
         stage: None,
         key: None,
-        message: e.to_string().rsplit_once(" at line ").map(|(m, _)| m.to_string()).unwrap_or_else(|| e.to_string()),
+        message: e
+            .to_string()
+            .rsplit_once(" at line ")
+            .map(|(m, _)| m.to_string())
+            .unwrap_or_else(|| e.to_string()),
     }
 }
 
@@ -160,7 +166,9 @@ fn check_path(path: &str) -> Result<(), String> {
         .iter()
         .any(|s| s.is_empty() || !s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'))
     {
-        return Err(format!("`{path}`: each part of a key path is a plain key name"));
+        return Err(format!(
+            "`{path}`: each part of a key path is a plain key name"
+        ));
     }
     Ok(())
 }
@@ -217,7 +225,11 @@ impl Sweep {
             .map_err(|e| fail(None, None, format!("cannot read: {e}")))?
             .len();
         if len > crate::pipeline::spec::MAX_FILE_BYTES {
-            return Err(fail(None, None, format!("{len} bytes is too large for a sweep file")));
+            return Err(fail(
+                None,
+                None,
+                format!("{len} bytes is too large for a sweep file"),
+            ));
         }
         let text = std::fs::read_to_string(path)
             .map_err(|e| fail(None, None, format!("cannot read: {e}")))?;
@@ -230,8 +242,13 @@ impl Sweep {
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_default(),
         };
-        crate::pipeline::spec::check_stage_name(&name)
-            .map_err(|why| fail(top("name"), Some("name"), why.replace("stage name", "sweep name")))?;
+        crate::pipeline::spec::check_stage_name(&name).map_err(|why| {
+            fail(
+                top("name"),
+                Some("name"),
+                why.replace("stage name", "sweep name"),
+            )
+        })?;
         // The base: as given, else relative to the sweep file's folder.
         let base_path = if f.base.exists() {
             f.base.clone()
@@ -268,7 +285,10 @@ impl Sweep {
             return Err(fail(
                 top("stage"),
                 Some("stage"),
-                format!("`{}` is a graft stage: there is nothing to train or tune", f.stage),
+                format!(
+                    "`{}` is a graft stage: there is nothing to train or tune",
+                    f.stage
+                ),
             ));
         }
         // Ancestors in the base's file order.
@@ -276,7 +296,9 @@ impl Sweep {
         let mut todo = crate::pipeline::runner::deps(st);
         while let Some(d) = todo.pop() {
             if anc.insert(d.clone()) {
-                todo.extend(crate::pipeline::runner::deps(base.stage(&d).expect("known")));
+                todo.extend(crate::pipeline::runner::deps(
+                    base.stage(&d).expect("known"),
+                ));
             }
         }
         let ancestors: Vec<String> = base
@@ -310,7 +332,11 @@ impl Sweep {
             });
         }
         if params.is_empty() {
-            return Err(fail(top("space"), Some("space"), "no parameters to search".into()));
+            return Err(fail(
+                top("space"),
+                Some("space"),
+                "no parameters to search".into(),
+            ));
         }
         let mut fixed = Vec::new();
         for (p, v) in f.fixed.iter().flat_map(|m| m.iter()) {
@@ -338,7 +364,11 @@ impl Sweep {
                     ));
                 };
                 if n > MAX_GRID {
-                    return Err(fail(top("space"), Some("space"), format!("the grid has {n} points (at most {MAX_GRID})")));
+                    return Err(fail(
+                        top("space"),
+                        Some("space"),
+                        format!("the grid has {n} points (at most {MAX_GRID})"),
+                    ));
                 }
                 match t {
                     Some(t) if t != n => {
@@ -353,7 +383,11 @@ impl Sweep {
             }
             (_, Some(t)) if (1..=MAX_TRIALS).contains(&t) => t,
             (_, Some(t)) => {
-                return Err(fail(top("trials"), Some("trials"), format!("{t} trials: give 1 to {MAX_TRIALS}")))
+                return Err(fail(
+                    top("trials"),
+                    Some("trials"),
+                    format!("{t} trials: give 1 to {MAX_TRIALS}"),
+                ))
             }
             (m, None) => {
                 return Err(fail(
@@ -402,8 +436,16 @@ impl Sweep {
         // The fixed settings alone, then each parameter's probes with them.
         let probe_seed = sweep.seeds.first().copied();
         let with_fixed = sweep.derive(&[], probe_seed).map_err(|e| {
-            let key = sweep.fixed.first().map(|(k, _)| k.clone()).unwrap_or_default();
-            fail(find_line(&text, Some("fixed"), &key), Some("fixed"), inner(&e))
+            let key = sweep
+                .fixed
+                .first()
+                .map(|(k, _)| k.clone())
+                .unwrap_or_default();
+            fail(
+                find_line(&text, Some("fixed"), &key),
+                Some("fixed"),
+                inner(&e),
+            )
         })?;
         for (i, p) in sweep.space.params.iter().enumerate() {
             for v in p.dist.probes() {
@@ -418,7 +460,8 @@ impl Sweep {
                 }
             }
         }
-        let StageKind::Train { train, .. } = &with_fixed.stage(&sweep.stage).expect("kept").kind else {
+        let StageKind::Train { train, .. } = &with_fixed.stage(&sweep.stage).expect("kept").kind
+        else {
             unreachable!("checked: a train stage")
         };
         let obj_line = top("objective");
@@ -483,7 +526,9 @@ impl Sweep {
             return Ok(None);
         }
         let mut c = self.cut_and_parse(self.base_value.clone(), seed, false)?;
-        c.seed_dir = seed.filter(|_| !self.seeds.is_empty()).map(|s| format!("seed-{s}"));
+        c.seed_dir = seed
+            .filter(|_| !self.seeds.is_empty())
+            .map(|s| format!("seed-{s}"));
         Ok(Some(c))
     }
 
@@ -573,12 +618,13 @@ impl Sweep {
         if let serde_yaml::Value::Mapping(m) = &mut root {
             m.insert("stages".into(), serde_yaml::Value::Mapping(stages));
         }
-        for (p, x) in self
-            .fixed
-            .iter()
-            .map(|(p, x)| (p.as_str(), x))
-            .chain(self.space.params.iter().map(|p| p.path.as_str()).zip(values))
-        {
+        for (p, x) in self.fixed.iter().map(|(p, x)| (p.as_str(), x)).chain(
+            self.space
+                .params
+                .iter()
+                .map(|p| p.path.as_str())
+                .zip(values),
+        ) {
             let _ = set_path(&mut root, &self.stage, p, x.clone());
         }
         root.get("stages")
