@@ -10,11 +10,11 @@ name: gripper_e1_random
 base: curricula/gripper_sphere.yaml
 stage: e1_lift
 method: random
-trials: 12
+trials: 20
 seed: 1
 objective: episodes
 fixed:
-  # A budget that keeps 12 trials within ~15 minutes on 2 cores (E1's hand-picked
+  # A budget that keeps 20 trials within ~25 minutes on 2 cores (E1's hand-picked
   # settings reach the target after ~430 episodes), one thread per trial for --jobs 2.
   train.episodes: 700
   train.threads: 1

@@ -200,19 +200,19 @@ pub fn write_all(sw: &Sweep, root: &Path, results: &[TrialResult]) -> anyhow::Re
     r
 }
 
-/// The best-so-far curve: after each trial (in trial order), the best objective yet.
+/// The best-so-far curve: after each finished trial (in trial order), the best
+/// objective yet.
 pub fn best_so_far(sw: &Sweep, results: &[TrialResult]) -> Vec<(usize, f64)> {
     let mut out = Vec::new();
     let mut best: Option<f64> = None;
     for t in results {
-        if let Some(v) = t.objective {
-            if best.is_none_or(|b| sw.objective.to_loss(v) < sw.objective.to_loss(b)) {
-                best = Some(v);
-            }
+        let Some(v) = t.objective else {
+            continue;
+        };
+        if best.is_none_or(|b| sw.objective.to_loss(v) < sw.objective.to_loss(b)) {
+            best = Some(v);
         }
-        if let Some(b) = best {
-            out.push((t.trial, b));
-        }
+        out.push((t.trial, best.expect("set")));
     }
     out
 }
@@ -226,10 +226,11 @@ pub fn plot(sw: &Sweep, results: &[TrialResult], path: &Path) -> anyhow::Result<
     root.fill(&WHITE)?;
     let root = root.titled(
         &format!(
-            "sweep {} ({}, {} trials)",
+            "sweep {} ({}, {} of {} trials finished)",
             sw.name,
             sw.method.name(),
-            results.len()
+            results.iter().filter(|t| t.objective.is_some()).count(),
+            sw.trials
         ),
         ("sans-serif", 20),
     )?;
