@@ -281,6 +281,7 @@ fn csv_rows(p: &Path) -> Vec<Vec<String>> {
 #[test]
 fn tiny_sweep_end_to_end_shares_ancestors_skips_on_rerun_and_resumes() {
     let sweep = "name: lr\nbase: tiny.yaml\nstage: tuned\nmethod: random\ntrials: 3\nseed: 4\nobjective: episodes\n\
+                 fixed: {train.checkpoint_every: 2}\n\
                  space:\n  agent.lr: {log_uniform: [0.0001, 0.01]}\n  agent.epsilon.over_episodes: {int_uniform: [2, 8]}\n";
     let (dir, f) = setup(sweep);
     let ck = dir.path().join("ck");
@@ -321,6 +322,10 @@ fn tiny_sweep_end_to_end_shares_ancestors_skips_on_rerun_and_resumes() {
     assert!(
         rows.iter().any(|r| r[1].parse::<f64>().unwrap() == best_lr),
         "best.yaml's lr is a trial's"
+    );
+    assert!(
+        best.get("train").is_none(),
+        "the fixed budget is not part of the snippet"
     );
     let svg = std::fs::read_to_string(sdir.join("sweep.svg")).unwrap();
     assert!(svg.contains("<svg") && svg.contains("agent.epsilon.over_episodes"));

@@ -166,8 +166,20 @@ pub fn best_yaml(sw: &Sweep, results: &[TrialResult]) -> Option<String> {
     let b = best(sw, results)?;
     let finished = results.iter().filter(|t| t.objective.is_some()).count();
     let body = serde_yaml::to_string(&sw.snippet(&b.values)).ok()?;
+    let fixed = if sw.fixed.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "# The sweep also fixed (not included): {}.\n",
+            sw.fixed
+                .iter()
+                .map(|(p, v)| format!("{p}={}", show_value(v)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
     Some(format!(
-        "# The best of sweep `{}` ({} search, {finished} finished trials): trial-{}, {} = {}\n# (mean over {} seed(s)). Paste under `stages.{}` in {}.\n{body}",
+        "# The best of sweep `{}` ({} search, {finished} finished trials): trial-{}, {} = {}\n# (mean over {} seed(s)). Paste under `stages.{}` in {}.\n{fixed}{body}",
         sw.name,
         sw.method.name(),
         b.trial,

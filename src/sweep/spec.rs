@@ -610,7 +610,9 @@ impl Sweep {
         crate::checkpoint::hex(&sha2::Sha256::digest(desc.as_bytes()))
     }
 
-    /// The trial's values as a stage snippet (nested maps), fixed settings included.
+    /// The trial's values as a stage snippet (nested maps). The fixed settings are left
+    /// out: a `train:` snippet would replace the stage's whole `train` map (it is not
+    /// merged), and they are the sweep's budget, not a finding.
     pub fn snippet(&self, values: &[serde_yaml::Value]) -> serde_yaml::Value {
         let mut root = serde_yaml::Value::Mapping(Default::default());
         let mut stages = serde_yaml::Mapping::new();
@@ -618,14 +620,8 @@ impl Sweep {
         if let serde_yaml::Value::Mapping(m) = &mut root {
             m.insert("stages".into(), serde_yaml::Value::Mapping(stages));
         }
-        for (p, x) in self.fixed.iter().map(|(p, x)| (p.as_str(), x)).chain(
-            self.space
-                .params
-                .iter()
-                .map(|p| p.path.as_str())
-                .zip(values),
-        ) {
-            let _ = set_path(&mut root, &self.stage, p, x.clone());
+        for (p, x) in self.space.params.iter().zip(values) {
+            let _ = set_path(&mut root, &self.stage, &p.path, x.clone());
         }
         root.get("stages")
             .and_then(|s| s.get(self.stage.as_str()))
