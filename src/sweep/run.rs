@@ -450,9 +450,17 @@ pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
                     }
                     let best = output::best(sw, &results);
                     let line = format!(
-                        "{} done, {} running{}",
+                        "{} done, running: {}{}",
                         done.len(),
-                        running.len(),
+                        if running.is_empty() {
+                            "none".to_string()
+                        } else {
+                            running
+                                .keys()
+                                .map(|k| format!("trial-{k}"))
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        },
                         best.map(|b| format!(
                             "; best so far trial-{} {} = {} ({})",
                             b.trial,
