@@ -412,3 +412,32 @@ fn shipped_sweeps_pass_a_dry_run() {
     }
     assert!(n >= 3, "the gripper pair and the MPL sweep");
 }
+
+#[test]
+fn recorded_proposals_read_back_bit_for_bit() {
+    // A value read back one ULP off would be a changed stage spec: a finished trial would
+    // rerun on every resume.
+    use curriculum::sweep::run::{Proposal, Proposals};
+    let s = space(&[
+        ("agent.lr", Dist::LogUniform([5e-5, 3e-3])),
+        ("task.joint_step", Dist::Uniform([0.02, 0.08])),
+    ]);
+    let mut r = sampler::make(Method::Random, &s, 1, 0);
+    let trials: Vec<Proposal> = (0..2000)
+        .map(|k| {
+            let point = r.propose(k, &History::default()).unwrap();
+            Proposal {
+                trial: k,
+                values: s.decode(&point),
+                point,
+                how: String::new(),
+            }
+        })
+        .collect();
+    let p = Proposals {
+        hash: "h".into(),
+        trials,
+    };
+    let back: Proposals = serde_json::from_str(&serde_json::to_string_pretty(&p).unwrap()).unwrap();
+    assert_eq!(back, p);
+}
