@@ -870,6 +870,16 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         // A best checkpoint of an earlier (different) run of this stage is not ours.
         std::fs::remove_file(&best_path)?;
     }
+    if !resume {
+        // Nor is an earlier run's `latest`: a fresh start interrupted before its first
+        // checkpoint would otherwise be resumed from it (seen in a sweep: a changed
+        // trial, stopped at episode 0, then "resumed" at the old run's episode 557).
+        for stale in [&latest, &replay_path] {
+            if stale.exists() {
+                std::fs::remove_file(stale)?;
+            }
+        }
+    }
     let until = train.until.clone();
     let window = until.as_ref().map(|u| u.window).unwrap_or(100);
     let mut rate = MovingRate::new(window);
