@@ -132,11 +132,8 @@ fn an_interrupt_during_an_evaluation_resumes_exactly() {
     assert_eq!(best.meta.episodes, 40, "only the evaluation at 40 happened");
     run(&file, &resumed);
     let s = straight.join("quickstart/lift_sphere");
-    for f in ["metrics.csv"] {
-        let a = std::fs::read_to_string(s.join(f)).unwrap();
-        let b = std::fs::read_to_string(stage.join(f)).unwrap();
-        assert_eq!(a, b, "{f} differs");
-    }
+    let metrics = |d: &Path| std::fs::read_to_string(d.join("metrics.csv")).unwrap();
+    assert_eq!(metrics(&s), metrics(&stage), "metrics.csv differs");
     for f in ["final.safetensors", "best.safetensors"] {
         let a = Checkpoint::load(&s.join(f)).unwrap();
         let b = Checkpoint::load(&stage.join(f)).unwrap();

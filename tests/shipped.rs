@@ -106,8 +106,17 @@ fn copy_grafted_e8_nets_need_training_for_three_fingertips() {
     }
     println!("(mode, lift, three fingertips) after the copy graft: {rates:?}");
     assert_eq!(rates[0].0, ActionMode::Simultaneous);
-    assert_eq!(rates[0].2, 0.0, "simultaneous + copy, three fingertips: {rates:?}");
+    assert_eq!(
+        rates[0].2, 0.0,
+        "simultaneous + copy, three fingertips: {rates:?}"
+    );
     assert_eq!(rates[1].0, ActionMode::Single);
-    assert!(rates[1].1 >= 0.75, "single + copy keeps the lift: {rates:?}");
-    assert_eq!(rates[1].2, 0.0, "single + copy, three fingertips: {rates:?}");
+    assert!(
+        rates[1].1 >= 0.75,
+        "single + copy keeps the lift: {rates:?}"
+    );
+    assert_eq!(
+        rates[1].2, 0.0,
+        "single + copy, three fingertips: {rates:?}"
+    );
 }

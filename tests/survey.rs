@@ -211,7 +211,11 @@ fn simultaneous_squeeze_past_contact_holds_every_shape() {
                     }
                 }
             }
-            println!("close {close:2} x3 {:9}: {lifted}/{}", shape.name(), HEIGHTS.len());
+            println!(
+                "close {close:2} x3 {:9}: {lifted}/{}",
+                shape.name(),
+                HEIGHTS.len()
+            );
             if lifted < HEIGHTS.len() {
                 failures.push(format!("{} close {close}: {lifted}/5", shape.name()));
             }
