@@ -733,20 +733,13 @@ fn run_with_executor(
     opts: &crate::pipeline::runner::RunOptions,
 ) -> anyhow::Result<i32> {
     use crate::pipeline::executor::{self, local::Processes, slurm, Executor, JobOptions, Target};
-    let curs = if seeds.is_empty() {
-        vec![cur.clone()]
-    } else {
-        seeds
-            .iter()
-            .map(|&s| cur.for_seed(s).map_err(bad_input))
-            .collect::<anyhow::Result<Vec<_>>>()?
-    };
+    let curs = seed_curricula(cur, seeds)?;
     let targets: Vec<Target> = curs
         .iter()
         .enumerate()
         .map(|(i, c)| Target {
             cur: c,
-            index: if seeds.is_empty() { 0 } else { i as u32 },
+            index: i as u32,
         })
         .collect();
     let file = std::path::absolute(&a.file)
@@ -902,19 +895,27 @@ fn job(a: &JobArgs) -> anyhow::Result<i32> {
     exit_of(&report, a.keep_going, false)
 }
 
+/// One curriculum per seed (the file itself without seeds); a job array's task index is
+/// the position in this list.
+fn seed_curricula(
+    cur: &crate::pipeline::spec::Curriculum,
+    seeds: &[u64],
+) -> anyhow::Result<Vec<crate::pipeline::spec::Curriculum>> {
+    if seeds.is_empty() {
+        return Ok(vec![cur.clone()]);
+    }
+    seeds
+        .iter()
+        .map(|&s| cur.for_seed(s).map_err(bad_input))
+        .collect()
+}
+
 /// `curriculum status`.
 fn status(file: &Path, seeds: Option<&str>, root: &Path) -> anyhow::Result<i32> {
     use crate::pipeline::executor::{self, slurm::Slurm, Executor, Target};
     let cur = load_curriculum(file, None)?;
     let seeds = seeds_flag(seeds)?.unwrap_or_else(|| cur.seeds.clone());
-    let curs = if seeds.is_empty() {
-        vec![cur.clone()]
-    } else {
-        seeds
-            .iter()
-            .map(|&s| cur.for_seed(s).map_err(bad_input))
-            .collect::<anyhow::Result<Vec<_>>>()?
-    };
+    let curs = seed_curricula(&cur, &seeds)?;
     let targets: Vec<Target> = curs
         .iter()
         .enumerate()

@@ -533,7 +533,19 @@ pub struct RunGuard {
 
 impl RunGuard {
     pub fn acquire(dir: &Path) -> anyhow::Result<RunGuard> {
-        let path = dir.join(".run.pid");
+        RunGuard::acquire_file(&dir.join(".run.pid"), |pid| {
+            format!(
+                "{}: another `curriculum run` (pid {pid}) is training this curriculum; wait for it or stop it",
+                dir.display()
+            )
+        })
+    }
+
+    /// Create `path` exclusively, holding this process's PID and start time; a file left
+    /// by a process that no longer lives is taken over. `busy(pid)` is the exit-2 message
+    /// when a live process holds it.
+    pub fn acquire_file(path: &Path, busy: impl Fn(&str) -> String) -> anyhow::Result<RunGuard> {
+        let path = path.to_path_buf();
         for _ in 0..2 {
             match std::fs::OpenOptions::new()
                 .write(true)
@@ -548,10 +560,7 @@ impl RunGuard {
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
                     if let Some(pid) = live_holder(&path) {
-                        return Err(crate::commands::bad_input(format!(
-                            "{}: another `curriculum run` (pid {pid}) is training this curriculum; wait for it or stop it",
-                            dir.display()
-                        )));
+                        return Err(crate::commands::bad_input(busy(&pid)));
                     }
                     let _ = std::fs::remove_file(&path);
                 }
@@ -559,7 +568,7 @@ impl RunGuard {
             }
         }
         Err(anyhow::anyhow!(
-            "{}: could not take the run lock",
+            "{}: could not take the lock",
             path.display()
         ))
     }

@@ -99,51 +99,6 @@ pub struct SweepReport {
     pub trained: usize,
 }
 
-/// One sweep at a time per sweep folder: `<sweep>/.sweep.pid`, taken over from a dead
-/// process.
-struct SweepGuard(PathBuf);
-
-impl SweepGuard {
-    fn acquire(dir: &Path) -> anyhow::Result<SweepGuard> {
-        let path = dir.join(".sweep.pid");
-        for _ in 0..2 {
-            match std::fs::OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(&path)
-            {
-                Ok(mut f) => {
-                    use std::io::Write;
-                    writeln!(f, "{}", std::process::id())?;
-                    return Ok(SweepGuard(path));
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    let pid = std::fs::read_to_string(&path).unwrap_or_default();
-                    let pid = pid.trim();
-                    if !pid.is_empty() && Path::new(&format!("/proc/{pid}")).exists() {
-                        return Err(crate::commands::bad_input(format!(
-                            "{}: another `curriculum sweep` (pid {pid}) is running this sweep",
-                            dir.display()
-                        )));
-                    }
-                    let _ = std::fs::remove_file(&path);
-                }
-                Err(e) => return Err(anyhow::anyhow!("{}: {e}", path.display())),
-            }
-        }
-        Err(anyhow::anyhow!(
-            "{}: could not take the sweep lock",
-            path.display()
-        ))
-    }
-}
-
-impl Drop for SweepGuard {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
 /// Make a trial folder see the shared ancestors: a relative symlink per ancestor stage
 /// folder, and their lock entries copied from the ancestors' lock (refreshed every time,
 /// so a rerun ancestor makes the trial rerun as "parent checkpoint changed").
@@ -322,7 +277,14 @@ pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
         return Ok(SweepReport::default());
     }
     std::fs::create_dir_all(&dir)?;
-    let _guard = SweepGuard::acquire(&dir)?;
+    // One sweep at a time per sweep folder: `<sweep>/.sweep.pid`, taken over from a dead
+    // process.
+    let _guard = runner::RunGuard::acquire_file(&dir.join(".sweep.pid"), |pid| {
+        format!(
+            "{}: another `curriculum sweep` (pid {pid}) is running this sweep",
+            dir.display()
+        )
+    })?;
     let tty = std::io::stderr().is_terminal();
     let multi = MultiProgress::with_draw_target(if tty {
         indicatif::ProgressDrawTarget::stderr()
