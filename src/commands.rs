@@ -734,14 +734,7 @@ fn run_with_executor(
 ) -> anyhow::Result<i32> {
     use crate::pipeline::executor::{self, local::Processes, slurm, Executor, JobOptions, Target};
     let curs = seed_curricula(cur, seeds)?;
-    let targets: Vec<Target> = curs
-        .iter()
-        .enumerate()
-        .map(|(i, c)| Target {
-            cur: c,
-            index: i as u32,
-        })
-        .collect();
+    let targets = Target::list(&curs);
     let file = std::path::absolute(&a.file)
         .map_err(|e| bad_input(format!("{}: {e}", a.file.display())))?;
     let binary = match std::env::var_os("CURRICULUM_BIN") {
@@ -916,14 +909,7 @@ fn status(file: &Path, seeds: Option<&str>, root: &Path) -> anyhow::Result<i32> 
     let cur = load_curriculum(file, None)?;
     let seeds = seeds_flag(seeds)?.unwrap_or_else(|| cur.seeds.clone());
     let curs = seed_curricula(&cur, &seeds)?;
-    let targets: Vec<Target> = curs
-        .iter()
-        .enumerate()
-        .map(|(i, c)| Target {
-            cur: c,
-            index: i as u32,
-        })
-        .collect();
+    let targets = Target::list(&curs);
     let mut slurm = Slurm::new(Default::default()).ok();
     let (rows, note) = executor::status(
         &targets,

@@ -118,18 +118,7 @@ fn a_failing_job_cancels_its_dependants_and_names_its_log() {
     let (code, out) = run_deadline(c, 300);
     assert_eq!(code, Some(1), "{out}");
     assert!(out.contains("did not finish"), "{out}");
-    let log_line = out
-        .lines()
-        .find(|l| l.contains("q: job") && l.contains("failed"))
-        .unwrap_or_else(|| panic!("no failed line for q: {out}"));
-    let log = log_line.rsplit("log ").next().unwrap().trim();
-    let text = std::fs::read_to_string(log).unwrap_or_else(|e| panic!("{log}: {e}\n{out}"));
-    assert!(text.contains("injected fault"), "{text}");
-    assert!(
-        out.lines()
-            .any(|l| l.contains("join: job") && l.contains("cancelled")),
-        "{out}"
-    );
+    common::assert_failed_with_log_and_cancelled(&out, "q", "join");
     let l = lock(&ck);
     for s in ["root", "p", "r", "s"] {
         assert_eq!(l.stages[s].outcome, Outcome::Done, "{s}: {out}");

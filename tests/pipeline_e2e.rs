@@ -1,10 +1,11 @@
 //! End to end on a tiny curriculum: two short train stages, a graft, a train stage after
 //! it, and a stage whose loader grafts. Then: a second run trains nothing; editing one
 //! stage reruns exactly it and its descendants. And an interrupted run resumes.
+mod common;
 use curriculum::checkpoint::Checkpoint;
 use curriculum::pipeline::lock::{Lock, Outcome};
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 const TINY: &str = r#"name: tiny
 hand: gripper
@@ -209,35 +210,12 @@ stages:
 "#;
     std::fs::write(&file, yaml).unwrap();
     let ck = dir.path().join("ck");
-    let child = Command::new(env!("CARGO_BIN_EXE_curriculum"))
-        .arg("run")
-        .arg(&file)
-        .arg("--checkpoints")
-        .arg(&ck)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut c = Command::new(env!("CARGO_BIN_EXE_curriculum"));
+    c.arg("run").arg(&file).arg("--checkpoints").arg(&ck);
+    // SIGINT, as Ctrl-C would send, once the first checkpoint is written.
     let latest = ck.join("tiny/long/latest.safetensors");
-    let t0 = std::time::Instant::now();
-    while !latest.exists() {
-        assert!(t0.elapsed().as_secs() < 120, "no checkpoint written");
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-    std::thread::sleep(std::time::Duration::from_millis(300));
-    // SIGINT, as Ctrl-C would send.
-    Command::new("kill")
-        .arg("-INT")
-        .arg(child.id().to_string())
-        .status()
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert_eq!(out.status.code(), Some(130), "{text}");
+    let (code, text) = common::interrupt_once_written(c, &latest);
+    assert_eq!(code, Some(130), "{text}");
     assert!(text.contains("resume") || text.contains("Resume"), "{text}");
     let l = Lock::load(&ck.join("tiny/curriculum.lock")).unwrap();
     let e = &l.stages["long"];

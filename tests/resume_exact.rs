@@ -41,13 +41,28 @@ fn run(file: &Path, ck: &Path) -> String {
     t
 }
 
+/// The uninterrupted run both tests compare against, trained once per test binary.
+fn straight_run() -> &'static Path {
+    // The TempDir lives as long as the test binary; the path is its `straight/`.
+    static STRAIGHT: std::sync::OnceLock<(tempfile::TempDir, std::path::PathBuf)> =
+        std::sync::OnceLock::new();
+    let (_, straight) = STRAIGHT.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("quickstart.yaml");
+        std::fs::write(&file, quickstart_short()).unwrap();
+        let straight = dir.path().join("straight");
+        run(&file, &straight);
+        (dir, straight)
+    });
+    straight
+}
+
 #[test]
 fn an_interrupted_and_resumed_run_matches_an_uninterrupted_one() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("quickstart.yaml");
     std::fs::write(&file, quickstart_short()).unwrap();
-    let straight = dir.path().join("straight");
-    run(&file, &straight);
+    let straight = straight_run();
 
     let resumed = dir.path().join("resumed");
     let stage = resumed.join("quickstart/lift_sphere");
@@ -107,8 +122,7 @@ fn an_interrupt_during_an_evaluation_resumes_exactly() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("quickstart.yaml");
     std::fs::write(&file, quickstart_short()).unwrap();
-    let straight = dir.path().join("straight");
-    run(&file, &straight);
+    let straight = straight_run();
 
     let resumed = dir.path().join("resumed");
     let stage = resumed.join("quickstart/lift_sphere");

@@ -362,18 +362,7 @@ fn slurm_failed_stage_cancels_its_dependants_and_is_reported() {
         &[("CURRICULUM_FAULT", "panic:bad:1")],
     );
     assert_eq!(code, 1, "{out}");
-    let failed = out
-        .lines()
-        .find(|l| l.contains("bad: job") && l.contains("failed"))
-        .unwrap_or_else(|| panic!("no failure line for `bad`: {out}"));
-    let log = failed.rsplit("log ").next().unwrap().trim();
-    let text = std::fs::read_to_string(log).unwrap_or_else(|e| panic!("{log}: {e}\n{out}"));
-    assert!(text.contains("injected fault"), "{text}");
-    assert!(
-        out.lines()
-            .any(|l| l.contains("after_bad: job") && l.contains("cancelled")),
-        "{out}"
-    );
+    let log = common::assert_failed_with_log_and_cancelled(&out, "bad", "after_bad");
     let l = lock(&ck, "failing", None);
     assert_eq!(l.stages["a"].outcome, Outcome::Done);
     assert_eq!(
@@ -392,7 +381,7 @@ fn slurm_failed_stage_cancels_its_dependants_and_is_reported() {
             .to_string()
     };
     assert!(
-        row("bad").contains("failed") && row("bad").contains(log),
+        row("bad").contains("failed") && row("bad").contains(&log),
         "{st}"
     );
     assert!(row("after_bad").contains("cancelled"), "{st}");

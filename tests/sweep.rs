@@ -7,7 +7,7 @@ use curriculum::sweep::sampler::{self, History, Method};
 use curriculum::sweep::space::{Dist, Param, Space};
 use serde_yaml::Value;
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 fn space(params: &[(&str, Dist)]) -> Space {
     Space {
@@ -351,36 +351,16 @@ fn tiny_sweep_end_to_end_shares_ancestors_skips_on_rerun_and_resumes() {
         .replace("trials: 3", "trials: 1")
         .replace("name: lr", "name: long");
     std::fs::write(&f, sweep).unwrap();
-    let child = Command::new(env!("CARGO_BIN_EXE_curriculum"))
-        .args([
-            "sweep",
-            &f.display().to_string(),
-            "--checkpoints",
-            &ck.display().to_string(),
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut c = Command::new(env!("CARGO_BIN_EXE_curriculum"));
+    c.args([
+        "sweep",
+        &f.display().to_string(),
+        "--checkpoints",
+        &ck.display().to_string(),
+    ]);
     let latest = ck.join("tinysweep/sweeps/long/trial-0/tuned/latest.safetensors");
-    let t0 = std::time::Instant::now();
-    while !latest.exists() {
-        assert!(t0.elapsed().as_secs() < 120, "no checkpoint written");
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-    std::thread::sleep(std::time::Duration::from_millis(300));
-    Command::new("kill")
-        .arg("-INT")
-        .arg(child.id().to_string())
-        .status()
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert_eq!(out.status.code(), Some(130), "{text}");
+    let (code, text) = common::interrupt_once_written(c, &latest);
+    assert_eq!(code, Some(130), "{text}");
     let (code, text) = sweep_cli(&f, &ck, &[]);
     assert_eq!(code, 0, "{text}");
     assert!(text.contains("resuming from latest.safetensors"), "{text}");

@@ -1029,16 +1029,16 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
                         best: &mut Option<(f64, u64)>,
                         last_per_object: &mut String,
                         stoppable: bool|
-     -> anyhow::Result<Option<Option<f64>>> {
+     -> anyhow::Result<Option<f64>> {
         let Some(ev) = &train.eval else {
-            return Ok(Some(None));
+            return Ok(None);
         };
         for (i, e) in eval_envs.iter_mut().enumerate() {
             crate::env::Env::seed(e, eval_seed.wrapping_add(i as u64));
         }
-        // Ctrl-C during a chunk's evaluation abandons it (`None`): the caller goes back to
-        // the last checkpoint, so a resume evaluates there again, exactly as an
-        // uninterrupted run. The stage's closing evaluation always runs to its end.
+        // Ctrl-C during a chunk's evaluation abandons it (`None`, as without `eval`): the
+        // caller goes back to the last checkpoint, so a resume evaluates there again,
+        // exactly as an uninterrupted run. The stage's closing evaluation always runs to its end.
         let never = AtomicBool::new(false);
         let stop = if stoppable { &STOP } else { &never };
         let Some(sum) = crate::agent::train::evaluate_or_stop(
@@ -1073,7 +1073,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             m.greedy_success = Some(g);
             nets::to_checkpoint(agent, m, at).save(&best_path, true)?;
         }
-        Ok(Some(Some(g)))
+        Ok(Some(g))
     };
     while next < train.episodes && !until_met && !interrupted {
         // Chunks end where a checkpoint or an evaluation is due.
@@ -1087,7 +1087,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             end_episode: chunk_end,
             threads: train.threads,
         };
-        let fault = fault_episode(&s.name);
+        let panic_at = fault("panic", &s.name);
         // The chunk's rows are written when it ends, so that the last one can carry the
         // greedy evaluation taken after it.
         let mut chunk_rows: Vec<Row> = Vec::new();
@@ -1098,7 +1098,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             train.episodes,
             Some(&STOP),
             |m| {
-                if fault == Some(m.episode) {
+                if panic_at == Some(m.episode) {
                     panic!("injected fault (CURRICULUM_FAULT) at episode {}", m.episode);
                 }
                 rate.push(m.success);
@@ -1159,14 +1159,17 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             } else {
                 chunk_end
             };
-            if self::fault("interrupt_eval", &s.name) == Some(at) {
+            if fault("interrupt_eval", &s.name) == Some(at) {
                 STOP.store(true, Ordering::SeqCst);
             }
-            let Some(g) = evaluate(&mut agent, &meta, at, &mut best, &mut per_object, true)? else {
+            // `eval` is set here, so no score means the evaluation was abandoned.
+            let Some(score) = evaluate(&mut agent, &meta, at, &mut best, &mut per_object, true)?
+            else {
                 interrupted = true;
                 crate::metrics::truncate_csv(&metrics_path, next)?;
                 break;
             };
+            let g = Some(score);
             last_eval_at = Some(at);
             last_greedy = g;
             if let Some(last) = chunk_rows.iter_mut().max_by_key(|r| r.metrics.episode) {
@@ -1231,7 +1234,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
     pb.finish_and_clear();
     if !interrupted && train.eval.is_some() && last_eval_at != Some(next) {
         // The policy the stage ends with is a candidate for the best too.
-        let g = evaluate(&mut agent, &meta, next, &mut best, &mut per_object, false)?.flatten();
+        let g = evaluate(&mut agent, &meta, next, &mut best, &mut per_object, false)?;
         last_greedy = g;
         if reached_at.is_none() && greedy_met(g) {
             reached_at = Some(finished_count);
@@ -1309,10 +1312,6 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
 /// Fault injection for the reliability tests: `CURRICULUM_FAULT=panic:STAGE:EPISODE`
 /// makes stage STAGE panic when episode EPISODE finishes (a stand-in for a bug deep in a
 /// stage, to prove that a panicking stage ends the run instead of hanging it).
-fn fault_episode(stage: &str) -> Option<u64> {
-    fault("panic", stage)
-}
-
 /// Test hook: `CURRICULUM_FAULT=KIND:STAGE:EPISODE`. Kinds: `panic` (the stage panics at
 /// that episode), `interrupt_eval` (a Ctrl-C arrives as the evaluation after that many
 /// episodes starts).

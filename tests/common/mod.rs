@@ -131,3 +131,60 @@ pub fn run_deadline(mut c: std::process::Command, secs: u64) -> (Option<i32>, St
         ),
     )
 }
+
+/// Start `c`, wait (at most 120 s) until `file` exists and 300 ms more, send SIGINT as
+/// Ctrl-C would, and return the exit code and stdout + stderr.
+pub fn interrupt_once_written(
+    mut c: std::process::Command,
+    file: &std::path::Path,
+) -> (Option<i32>, String) {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    let child = c
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let t0 = Instant::now();
+    while !file.exists() {
+        assert!(
+            t0.elapsed().as_secs() < 120,
+            "no {} written",
+            file.display()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    std::process::Command::new("kill")
+        .arg("-INT")
+        .arg(child.id().to_string())
+        .status()
+        .expect("kill");
+    let out = child.wait_with_output().expect("output");
+    (
+        out.status.code(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ),
+    )
+}
+
+/// A distributed run's output names `failed`'s job as failed with a log that holds the
+/// injected fault, and `cancelled`'s job as cancelled. Returns the log's path.
+pub fn assert_failed_with_log_and_cancelled(out: &str, failed: &str, cancelled: &str) -> String {
+    let line = out
+        .lines()
+        .find(|l| l.contains(&format!("{failed}: job")) && l.contains("failed"))
+        .unwrap_or_else(|| panic!("no failure line for `{failed}`: {out}"));
+    let log = line.rsplit("log ").next().unwrap().trim();
+    let text = std::fs::read_to_string(log).unwrap_or_else(|e| panic!("{log}: {e}\n{out}"));
+    assert!(text.contains("injected fault"), "{text}");
+    assert!(
+        out.lines()
+            .any(|l| l.contains(&format!("{cancelled}: job")) && l.contains("cancelled")),
+        "{out}"
+    );
+    log.to_string()
+}

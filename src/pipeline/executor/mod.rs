@@ -172,6 +172,19 @@ pub struct Target<'a> {
     pub index: u32,
 }
 
+impl Target<'_> {
+    /// One target per curriculum, the task index being its position in the list.
+    pub fn list(curs: &[Curriculum]) -> Vec<Target<'_>> {
+        curs.iter()
+            .enumerate()
+            .map(|(i, cur)| Target {
+                cur,
+                index: i as u32,
+            })
+            .collect()
+    }
+}
+
 /// How the jobs are to be called.
 #[derive(Debug, Clone)]
 pub struct JobOptions {
