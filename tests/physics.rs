@@ -181,6 +181,53 @@ fn touch_sensors_respond_and_are_clipped() {
 }
 
 #[test]
+fn scaled_inputs_are_the_raw_ones_mapped_onto_unit_ranges() {
+    // Same seed, same actions: the scaled observation is the raw one with each joint and
+    // the arm mapped from its range onto [0, 1] and touch divided by the clip.
+    let task = Task::default(); // the MPL cube lift (E8)
+    let scaled_task = Task {
+        scale_inputs: true,
+        ..task.clone()
+    };
+    let mut raw_env = env("mpl", &["thumb", "index"], &task, 3);
+    let mut env2 = env("mpl", &["thumb", "index"], &scaled_task, 3);
+    let l = raw_env.layout().clone();
+    assert_eq!(&l, env2.layout(), "scaling keeps the layout");
+    let hand = Hand::by_name("mpl").unwrap();
+    let m = hand.load_model().unwrap();
+    let range = |n: &str| -> [f64; 2] {
+        let j = match n.strip_prefix("joint:") {
+            Some(j) => j.to_string(),
+            None if n == "arm:z" => hand.spec.arm.z.joint.clone(),
+            None => return [0.0, task.touch.clip],
+        };
+        m.jnt_range(m.id(ObjKind::Joint, &j).unwrap())
+    };
+    let (mut a, mut b) = (vec![0.0; l.n_inputs()], vec![0.0; l.n_inputs()]);
+    raw_env.reset(&mut a).unwrap();
+    env2.reset(&mut b).unwrap();
+    let close = [
+        l.output_index("A_arm_z:-").unwrap(),
+        l.output_index("A_index_MCP:+").unwrap(),
+        l.output_index("A_thumb_MCP:+").unwrap(),
+    ];
+    let mut touched = false;
+    for t in 0..60 {
+        let act = [close[if t < 8 { 0 } else { 1 + t % 2 }]];
+        raw_env.step(&act, &mut a).unwrap();
+        env2.step(&act, &mut b).unwrap();
+        for (i, n) in l.inputs.iter().enumerate() {
+            let [lo, hi] = range(n);
+            let want = ((a[i] as f64 - lo) / (hi - lo)) as f32;
+            assert!((b[i] - want).abs() < 1e-4, "{n} at step {t}: {} vs {want}", b[i]);
+            assert!((-1e-3..=1.0 + 1e-3).contains(&b[i]), "{n} = {} is not in [0, 1]", b[i]);
+        }
+        touched |= l.inputs.iter().zip(&b).any(|(n, &v)| n.starts_with("touch:") && v > 0.0);
+    }
+    assert!(touched, "the test squeezes: some touch input is non-zero");
+}
+
+#[test]
 fn same_seed_same_trajectory_different_seed_different_start() {
     let mut task = gripper_task();
     task.start_height = ValueOrRange::Range([0.10, 0.20]);

@@ -135,6 +135,35 @@ fn bayes_proposes_inside_bounds_and_beats_its_random_start_on_a_noisy_quadratic(
 }
 
 #[test]
+fn bayes_never_proposes_the_same_parameters_twice_and_stops_when_a_discrete_space_is_used_up() {
+    // 3 x 2 = 6 distinct settings. The GP would otherwise keep proposing the best one
+    // (many cube points decode to it); failed trials count as tried too.
+    let s = space(&[
+        ("agent.hidden", Dist::Choice(vals(&["[64]", "[128]", "[256]"]))),
+        ("agent.batch", Dist::IntUniform([16, 17])),
+    ]);
+    let mut b = sampler::make(Method::Bayes, &s, 11, 2);
+    let mut h = History::default();
+    let mut seen = Vec::new();
+    for k in 0..10 {
+        let Some(p) = b.propose(k, &h) else {
+            assert_eq!(k, 6, "stopped after {k} proposals: {seen:?}");
+            break;
+        };
+        let v = s.decode(&p);
+        assert!(!seen.contains(&v), "trial {k} repeats {v:?} (seen {seen:?})");
+        seen.push(v);
+        if k == 3 {
+            h.tried.push(p); // this trial failed: no objective
+        } else {
+            let y = if seen.last().unwrap()[0] == vals(&["[128]"])[0] { 0.0 } else { 1.0 };
+            h.done.push((p, y));
+        }
+    }
+    assert_eq!(seen.len(), 6, "{seen:?}");
+}
+
+#[test]
 fn bayes_constant_liar_spreads_a_batch() {
     let s = space(&[("agent.lr", Dist::Uniform([0.0, 1.0]))]);
     let mut b = sampler::make(Method::Bayes, &s, 5, 3);

@@ -45,6 +45,9 @@ pub struct GraspEnv {
     obs_qpos: Vec<usize>,
     obs_arm_z: Option<usize>,
     obs_touch: Vec<usize>,
+    /// Per input `(offset, factor)`: the observation is `(raw - offset) * factor`
+    /// (`task.scale_inputs`; identity otherwise).
+    obs_affine: Vec<(f32, f32)>,
     distal: Vec<usize>,
     controlled: Vec<Controlled>,
     /// Actuator targets at the episode start (all actuators), from the preshape.
@@ -112,14 +115,32 @@ impl GraspEnv {
         let mut obs_qpos = Vec::new();
         let mut obs_arm_z = None;
         let mut obs_touch = Vec::new();
+        let mut obs_affine = Vec::new();
+        // (lo, hi) -> (offset, factor) mapping [lo, hi] onto [0, 1].
+        let unit = |[lo, hi]: [f64; 2]| {
+            if hi > lo {
+                (lo as f32, 1.0 / (hi - lo) as f32)
+            } else {
+                (0.0, 1.0) // an unlimited joint: left raw
+            }
+        };
         for name in &layout.inputs {
             if let Some(j) = name.strip_prefix("joint:") {
-                obs_qpos.push(m.jnt_qposadr(m.id(ObjKind::Joint, j)?));
+                let id = m.id(ObjKind::Joint, j)?;
+                obs_qpos.push(m.jnt_qposadr(id));
+                obs_affine.push(unit(m.jnt_range(id)));
             } else if name == "arm:z" {
-                obs_arm_z = Some(m.jnt_qposadr(m.id(ObjKind::Joint, &spec.arm.z.joint)?));
+                let id = m.id(ObjKind::Joint, &spec.arm.z.joint)?;
+                obs_arm_z = Some(m.jnt_qposadr(id));
+                obs_affine.push(unit(m.jnt_range(id)));
             } else if let Some(s) = name.strip_prefix("touch:") {
                 obs_touch.push(m.sensor_span(m.id(ObjKind::Sensor, s)?).0);
+                let clip = if task.touch.binary { 1.0 } else { task.touch.clip };
+                obs_affine.push(unit([0.0, clip]));
             }
+        }
+        if !task.scale_inputs {
+            obs_affine.iter_mut().for_each(|a| *a = (0.0, 1.0));
         }
         let joint_step = task.joint_step.unwrap_or(spec.joint_step);
         let arm_step = task.arm_step.unwrap_or(spec.arm_step);
@@ -214,6 +235,7 @@ impl GraspEnv {
             obs_qpos,
             obs_arm_z,
             obs_touch,
+            obs_affine,
             distal,
             controlled,
             start_targets,
@@ -314,6 +336,9 @@ impl GraspEnv {
                 v.min(clip) as f32
             };
             i += 1;
+        }
+        for (o, &(off, f)) in obs.iter_mut().zip(&self.obs_affine) {
+            *o = (*o - off) * f;
         }
     }
 

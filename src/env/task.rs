@@ -231,6 +231,13 @@ pub struct Task {
     /// (Not serialised while 0, so stage fingerprints from before it existed still hold.)
     #[serde(skip_serializing_if = "is_zero")]
     pub touch_shaping: f64,
+    /// Scale every input to [0, 1]: a joint angle by its joint's range, the arm height by
+    /// the arm's range, touch by `touch.clip`. Raw inputs span 0.2 m (arm) to 20 (touch),
+    /// and Adam moves every weight by about the same step, so raw touch weights learn
+    /// ~100x faster than the arm height's. (Not serialised while off, so fingerprints and
+    /// checkpoints from before it existed still hold.)
+    #[serde(skip_serializing_if = "is_false")]
+    pub scale_inputs: bool,
     /// Override the hand's action step sizes.
     pub joint_step: Option<f64>,
     pub arm_step: Option<f64>,
@@ -238,6 +245,10 @@ pub struct Task {
 
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
+}
+
+fn is_false(v: &bool) -> bool {
+    !*v
 }
 
 impl Default for Task {
@@ -256,6 +267,7 @@ impl Default for Task {
             placement_radius: 0.0,
             shaking: None,
             touch_shaping: 0.0,
+            scale_inputs: false,
             joint_step: None,
             arm_step: None,
         }

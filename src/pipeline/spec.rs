@@ -280,6 +280,9 @@ pub struct Stage {
     /// Ops per actuator and touch-only: the other two things that shape the Layout.
     pub ops: usize,
     pub touch_only: bool,
+    /// `task.scale_inputs` of the network's training (must match the parent's).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub scale_inputs: bool,
     pub seed: u64,
     pub kind: StageKind,
 }
@@ -925,6 +928,7 @@ fn parse_with_seed(
                 hidden,
                 ops: parent.ops,
                 touch_only: parent.touch_only,
+                scale_inputs: parent.scale_inputs,
                 seed,
                 kind: StageKind::Graft(g.clone()),
             }
@@ -1033,6 +1037,9 @@ fn parse_with_seed(
                 if p.ops != task.ops || p.touch_only != task.touch_only {
                     return Err(e("task", "ops and touch_only must match the parent's network (they change its layout)".into()));
                 }
+                if p.scale_inputs != task.scale_inputs {
+                    return Err(e("task.scale_inputs", format!("{} differs from the parent's network ({}): the net was trained on {} inputs", task.scale_inputs, p.scale_inputs, if p.scale_inputs { "scaled" } else { "raw" })));
+                }
             }
             let mut agent = agent;
             if let Some(p) = &parent {
@@ -1047,6 +1054,7 @@ fn parse_with_seed(
                 hidden: agent.hidden.clone(),
                 ops: task.ops,
                 touch_only: task.touch_only,
+                scale_inputs: task.scale_inputs,
                 seed,
                 kind: StageKind::Train {
                     task,

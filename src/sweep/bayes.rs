@@ -14,7 +14,14 @@
 //! EI is maximised over a seeded random candidate set (uniform points plus small
 //! perturbations of the best trials): with a handful of dimensions and tens of trials
 //! this is cheaper and sturdier than gradient steps on EI, and exactly reproducible.
+//!
+//! A candidate whose parameters (decoded: an `int_uniform` or `choice` maps a whole
+//! interval of the cube to one value) equal a trial already proposed is dropped, so a
+//! discrete space is never tried twice; once every distinct point is tried, the sampler
+//! proposes nothing and the sweep ends early.
 use super::sampler::{trial_rng, uniform_point, History, Sampler};
+use super::space::Space;
+use std::collections::HashSet;
 use egobox_gp::correlation_models::SquaredExponentialCorr;
 use egobox_gp::mean_models::ConstantMean;
 use egobox_gp::GaussianProcess;
@@ -23,6 +30,7 @@ use ndarray::{Array1, Array2};
 use rand::Rng;
 
 pub struct BayesSampler {
+    space: Space,
     dims: usize,
     seed: u64,
     /// Random trials before the first GP proposal.
@@ -32,9 +40,10 @@ pub struct BayesSampler {
 }
 
 impl BayesSampler {
-    pub fn new(dims: usize, seed: u64, initial: usize) -> Self {
+    pub fn new(space: Space, seed: u64, initial: usize) -> Self {
         BayesSampler {
-            dims,
+            dims: space.dims(),
+            space,
             seed,
             initial: initial.max(2),
             candidates: 4000,
@@ -119,7 +128,25 @@ impl Surrogate {
 }
 
 impl BayesSampler {
-    fn gp_proposal(&self, k: usize, h: &History) -> Result<Vec<f64>, String> {
+    /// The decoded parameters of a point, as a comparable key.
+    fn key(&self, point: &[f64]) -> String {
+        serde_yaml::to_string(&self.space.decode(point)).unwrap_or_default()
+    }
+
+    fn tried(&self, h: &History) -> HashSet<String> {
+        h.all_points().map(|p| self.key(p)).collect()
+    }
+
+    /// A uniform point whose parameters were not tried yet (None after many draws: the
+    /// space is exhausted, or nearly).
+    fn fresh_uniform(&self, k: usize, tried: &HashSet<String>) -> Option<Vec<f64>> {
+        let mut rng = trial_rng(self.seed, k);
+        (0..10_000)
+            .map(|_| uniform_point(&mut rng, self.dims))
+            .find(|p| !tried.contains(&self.key(p)))
+    }
+
+    fn gp_proposal(&self, k: usize, h: &History) -> Result<Option<Vec<f64>>, String> {
         let best = h.done.iter().map(|(_, y)| *y).fold(f64::INFINITY, f64::min);
         let mut x: Vec<Vec<f64>> = h.done.iter().map(|(p, _)| p.clone()).collect();
         let mut y: Vec<f64> = h.done.iter().map(|(_, v)| *v).collect();
@@ -147,6 +174,11 @@ impl BayesSampler {
                 }
             }
         }
+        let tried = self.tried(h);
+        cands.retain(|c| !tried.contains(&self.key(c)));
+        if cands.is_empty() {
+            return Ok(self.fresh_uniform(k, &tried));
+        }
         let (mu, var) = gp.predict(&cands)?;
         let (i, ei) = mu
             .iter()
@@ -166,7 +198,7 @@ impl BayesSampler {
         if !ei.is_finite() {
             return Err("expected improvement is not finite".into());
         }
-        Ok(cands.swap_remove(i))
+        Ok(Some(cands.swap_remove(i)))
     }
 }
 
@@ -179,16 +211,21 @@ fn gauss(rng: &mut impl Rng) -> f64 {
 
 impl Sampler for BayesSampler {
     fn propose(&mut self, k: usize, h: &History) -> Option<Vec<f64>> {
+        let exhausted = |s: &mut Self| {
+            s.note = "every distinct point of the space has been tried".into();
+            None
+        };
         if h.done.len() < self.initial {
             self.note = format!(
                 "random (initial design: {} of {} trials done)",
                 h.done.len(),
                 self.initial
             );
-            return Some(uniform_point(&mut trial_rng(self.seed, k), self.dims));
+            let p = self.fresh_uniform(k, &self.tried(h));
+            return p.or_else(|| exhausted(self));
         }
         match self.gp_proposal(k, h) {
-            Ok(p) => {
+            Ok(Some(p)) => {
                 self.note = format!(
                     "GP + expected improvement over {} trials ({} running as liars)",
                     h.done.len(),
@@ -196,9 +233,11 @@ impl Sampler for BayesSampler {
                 );
                 Some(p)
             }
+            Ok(None) => exhausted(self),
             Err(e) => {
                 self.note = format!("random (the GP fit failed: {e})");
-                Some(uniform_point(&mut trial_rng(self.seed, k), self.dims))
+                let p = self.fresh_uniform(k, &self.tried(h));
+                p.or_else(|| exhausted(self))
             }
         }
     }

@@ -312,6 +312,7 @@ pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
     let mut done: BTreeMap<usize, Option<f64>> = BTreeMap::new();
     let mut error: Option<anyhow::Error> = None;
     let mut next = 0usize;
+    let mut exhausted = false;
     std::thread::scope(|scope| {
         let (tx, rx) = std::sync::mpsc::channel::<(usize, anyhow::Result<(bool, bool)>)>();
         loop {
@@ -320,6 +321,7 @@ pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
                 && !STOP.load(Ordering::SeqCst)
                 && running.len() < jobs
                 && next < sw.trials
+                && !exhausted
             {
                 let k = next;
                 let p = match props.trials.get(k) {
@@ -336,8 +338,15 @@ pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
                                 })
                                 .collect(),
                             running: running.values().cloned().collect(),
+                            tried: props.trials.iter().map(|p| p.point.clone()).collect(),
                         };
                         let Some(point) = sampler.propose(k, &history) else {
+                            exhausted = true;
+                            let why = match sampler.note() {
+                                n if n.is_empty() => "nothing is left to propose".to_string(),
+                                n => n,
+                            };
+                            say(&format!("no trial-{k}: {why}; the sweep ends after {k} trials"));
                             break;
                         };
                         let p = Proposal {

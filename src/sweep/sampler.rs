@@ -10,6 +10,20 @@ use serde::{Deserialize, Serialize};
 pub struct History {
     pub done: Vec<(Vec<f64>, f64)>,
     pub running: Vec<Vec<f64>>,
+    /// Points of every trial proposed before, failed ones included (a failed trial has
+    /// no objective, so it is not in `done`, but proposing it again would waste a trial).
+    pub tried: Vec<Vec<f64>>,
+}
+
+impl History {
+    /// Every point proposed so far: done, running and `tried`.
+    pub fn all_points(&self) -> impl Iterator<Item = &Vec<f64>> {
+        self.done
+            .iter()
+            .map(|(p, _)| p)
+            .chain(&self.running)
+            .chain(&self.tried)
+    }
 }
 
 /// Proposes trial `k`'s point in `[0, 1]^d`. Implementations are deterministic given
@@ -93,6 +107,6 @@ pub fn make(method: Method, space: &Space, seed: u64, initial: usize) -> Box<dyn
     match method {
         Method::Grid => Box::new(GridSampler::new(space.clone())),
         Method::Random => Box::new(RandomSampler::new(space.dims(), seed)),
-        Method::Bayes => Box::new(super::bayes::BayesSampler::new(space.dims(), seed, initial)),
+        Method::Bayes => Box::new(super::bayes::BayesSampler::new(space.clone(), seed, initial)),
     }
 }
