@@ -82,12 +82,19 @@ fn survey_middle_presses_injected_into_the_grafted_single_mode_e8() {
 fn survey_grasp_tolerance() {
     use curriculum::env::task::{ObjectChoice, ObjectSpec, Shape, ValueOrRange};
     use curriculum::env::{Env, Task};
-    for shape in [Shape::Cube, Shape::Cuboid, Shape::Ellipsoid, Shape::Sphere] {
-        for grasp in [0.08, 0.09, 0.10, 0.11, 0.12, 0.13] {
+    // SURVEY_OBJECTS='[{shape: sphere, size: [0.03]}]' surveys other objects.
+    let objects: Vec<ObjectSpec> = match std::env::var("SURVEY_OBJECTS") {
+        Ok(y) => serde_yaml::from_str(&y).expect("SURVEY_OBJECTS: a YAML list of objects"),
+        Err(_) => [Shape::Cube, Shape::Cuboid, Shape::Ellipsoid, Shape::Sphere]
+            .map(ObjectSpec::Shape)
+            .to_vec(),
+    };
+    for object in objects {
+        for grasp in [0.06, 0.07, 0.08, 0.09, 0.10, 0.11, 0.12, 0.13] {
             let mut row = Vec::new();
             for close_steps in [15, 30, 45, 60, 90, 150] {
                 let task = Task {
-                    object: ObjectChoice::One(ObjectSpec::Shape(shape)),
+                    object: ObjectChoice::One(object.clone()),
                     start_height: ValueOrRange::Value(0.17),
                     ..Task::default()
                 };
@@ -119,7 +126,7 @@ fn survey_grasp_tolerance() {
                 }
                 row.push(format!("{close_steps}:{}", if ok { "ok" } else { "--" }));
             }
-            println!("{:<9} grasp {grasp:.2}: {}", shape.name(), row.join(" "));
+            println!("{:<9} grasp {grasp:.2}: {}", object.label(), row.join(" "));
         }
     }
 }
