@@ -166,8 +166,12 @@ pub struct AgentConfig {
     pub replay: ReplayConfig,
     /// Env steps per learning update.
     pub replay_period: u64,
-    /// Hard target copy every this many updates.
+    /// Hard target copy every this many updates (unless `target_tau` is set).
     pub target_update: u64,
+    /// Polyak-averaged target instead of hard copies: after every update the target moves
+    /// this fraction of the way to the online net (0.005 averages over ~200 updates).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target_tau: Option<f64>,
     /// No learning before this many env steps.
     pub learning_starts: u64,
     pub epsilon: EpsilonConfig,
@@ -192,6 +196,7 @@ impl Default for AgentConfig {
             replay: ReplayConfig::default(),
             replay_period: 4,
             target_update: 1000,
+            target_tau: None,
             learning_starts: 1000,
             epsilon: EpsilonConfig::default(),
             mode: ActionMode::Single,
@@ -425,6 +430,14 @@ impl AgentConfig {
         }
         if self.target_update == 0 {
             return Err(err(format!("{p}.target_update"), "must be >= 1 (got 0)"));
+        }
+        if let Some(t) = self.target_tau {
+            if !(t > 0.0 && t <= 1.0) {
+                return Err(err(
+                    format!("{p}.target_tau"),
+                    format!("must be in (0, 1] (got {t})"),
+                ));
+            }
         }
         if let Some(c) = self.grad_clip {
             if !(c > 0.0 && c.is_finite()) {

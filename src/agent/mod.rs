@@ -340,7 +340,8 @@ impl Agent {
     }
 
     /// One DDQN update on a sampled batch: targets, loss, backward, Adam, priorities,
-    /// and the hard target copy every `target_update` updates. Returns the loss.
+    /// and the target update (a hard copy every `target_update` updates, or Polyak
+    /// averaging by `target_tau` after each). Returns the loss.
     pub fn learn(&mut self, beta: f64) -> f32 {
         let bsz = self.cfg.batch;
         let mut b = std::mem::take(&mut self.batch);
@@ -386,8 +387,12 @@ impl Agent {
         self.adam.step(&mut self.online, &grads);
         self.replay.update_priorities(&b.indices, &abs_td);
         self.counters.updates += 1;
-        if self.counters.updates % self.cfg.target_update == 0 {
-            self.target.copy_from(&self.online);
+        match self.cfg.target_tau {
+            Some(tau) => self.target.blend_from(&self.online, tau as f32),
+            None if self.counters.updates % self.cfg.target_update == 0 => {
+                self.target.copy_from(&self.online)
+            }
+            None => {}
         }
         self.batch = b;
         loss

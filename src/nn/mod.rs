@@ -266,6 +266,19 @@ impl Mlp {
         self.layers = other.layers.clone();
     }
 
+    /// Move every parameter a fraction `tau` of the way to `other`'s (same sizes):
+    /// `self = (1 - tau) * self + tau * other` (the Polyak-averaged target update).
+    pub fn blend_from(&mut self, other: &Mlp, tau: f32) {
+        assert_eq!(self.sizes(), other.sizes(), "blend_from: sizes differ");
+        for (l, o) in self.layers.iter_mut().zip(&other.layers) {
+            for (a, &b) in l.wh.iter_mut().zip(&o.wh).chain(l.bh.iter_mut().zip(&o.bh)) {
+                *a += tau * (b - *a);
+            }
+            l.wt.copy_from(&l.wh);
+            l.b.copy_from(&l.bh);
+        }
+    }
+
     /// Q-values for `batch` rows of `x` (`batch * n_inputs`), row-major `[batch, n_outputs]`.
     pub fn forward(&self, x: &[f32], batch: usize) -> Vec<f32> {
         assert_eq!(x.len(), batch * self.n_inputs(), "forward: input length");
@@ -593,6 +606,32 @@ mod tests {
             },
         ])
         .unwrap()
+    }
+
+    #[test]
+    fn blend_from_moves_tau_of_the_way_and_forward_uses_it() {
+        let mut a = tiny();
+        let mut p = a.layer_params();
+        for l in &mut p {
+            l.weight.iter_mut().for_each(|w| *w += 1.0);
+            l.bias.iter_mut().for_each(|b| *b -= 2.0);
+        }
+        let b = Mlp::from_params(p.clone()).unwrap();
+        let before = a.layer_params();
+        a.blend_from(&b, 0.25);
+        for (got, (x, y)) in a.layer_params().iter().zip(before.iter().zip(&p)) {
+            for (g, (u, v)) in got.weight.iter().zip(x.weight.iter().zip(&y.weight)) {
+                assert!((g - (0.75 * u + 0.25 * v)).abs() < 1e-6);
+            }
+            for (g, (u, v)) in got.bias.iter().zip(x.bias.iter().zip(&y.bias)) {
+                assert!((g - (0.75 * u + 0.25 * v)).abs() < 1e-6);
+            }
+        }
+        // The tensors follow the host copies: the forward pass sees the blended net.
+        let want = Mlp::from_params(a.layer_params()).unwrap().forward(&[0.3, -0.7], 1);
+        assert_eq!(a.forward(&[0.3, -0.7], 1), want);
+        a.blend_from(&b, 1.0);
+        assert_eq!(a.forward(&[0.3, -0.7], 1), b.forward(&[0.3, -0.7], 1));
     }
 
     #[test]
