@@ -144,6 +144,64 @@ fn gif_of_a_short_episode_has_the_expected_frames() {
     assert!(distinct.len() > 1, "every frame is the same");
 }
 
+/// MP4 through ffmpeg (CI installs it): the file ffprobe reads back has the frames, size
+/// and rate asked for. Where ffmpeg is missing, `.mp4` must be refused with exit 2 and a
+/// message naming ffmpeg instead.
+#[test]
+fn mp4_has_the_frames_size_and_rate_asked_for_or_a_clear_error_without_ffmpeg() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ep.mp4");
+    let have_ffmpeg = Command::new("ffmpeg").arg("-version").output().is_ok();
+    let (code, text) = run(&[
+        "render",
+        ckpt().to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--steps",
+        "10",
+        "--every",
+        "2",
+        "--size",
+        "160x120",
+        "--fps",
+        "12",
+    ]);
+    if !have_ffmpeg {
+        eprintln!("ffmpeg is not installed: checking the refusal only (apt-get install -y ffmpeg)");
+        assert_eq!(code, Some(2), "{text}");
+        assert!(text.contains("ffmpeg"), "{text}");
+        assert!(!out.exists(), "no partial file is left");
+        return;
+    }
+    assert_eq!(code, Some(0), "{text}");
+    let probe = Command::new("ffprobe")
+        .args([
+            "-v",
+            "error",
+            "-count_frames",
+            "-select_streams",
+            "v:0",
+            "-show_entries",
+            "stream=codec_type,width,height,r_frame_rate,nb_read_frames",
+            "-of",
+            "default=noprint_wrappers=1",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let info = String::from_utf8_lossy(&probe.stdout).to_string();
+    assert!(probe.status.success(), "{info}{}", String::from_utf8_lossy(&probe.stderr));
+    for want in [
+        "codec_type=video",
+        "width=160",
+        "height=120",
+        "r_frame_rate=12/1",
+        "nb_read_frames=6",
+    ] {
+        assert!(info.contains(want), "ffprobe says {info}, wanted {want}");
+    }
+}
+
 #[test]
 fn png_contact_sheet_and_hand_views_decode() {
     let dir = tempfile::tempdir().unwrap();
