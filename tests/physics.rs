@@ -227,6 +227,61 @@ fn scaled_inputs_are_the_raw_ones_mapped_onto_unit_ranges() {
     assert!(touched, "the test squeezes: some touch input is non-zero");
 }
 
+/// `rising: record` stops paying for rocking: a hand that pinches a round object and then
+/// pumps the arm down and up rocks it, and the study's rule (higher than a step before)
+/// pays +0.1 on every up-tick; the record rule pays only for new heights (by 1 mm). A real
+/// lift earns about the same under both.
+#[test]
+fn rocking_a_round_object_pays_under_the_step_rule_and_hardly_under_the_record_rule() {
+    use curriculum::env::task::Rising;
+    let task = |shape, rising| Task {
+        object: ObjectChoice::One(ObjectSpec::Shape(shape)),
+        rising,
+        ..Task::default()
+    };
+    let close = ["A_index_MCP:+", "A_thumb_MCP:+", "A_thumb_PIP:+"];
+    for shape in [Shape::Sphere, Shape::Ellipsoid] {
+        let mut paid = Vec::new();
+        for rising in [Rising::Step, Rising::Record] {
+            let mut e = env("mpl", &["thumb", "index"], &task(shape, rising), 7);
+            let l = e.layout().clone();
+            let o = |n: &str| l.output_index(n).unwrap();
+            let mut obs = vec![0.0; l.n_inputs()];
+            e.reset(&mut obs).unwrap();
+            let mut n = 0;
+            for t in 0..160 {
+                let a = if t < 9 {
+                    o("A_arm_z:-")
+                } else if t < 21 {
+                    o(close[t % 3])
+                } else if t % 2 == 0 {
+                    o("A_arm_z:-")
+                } else {
+                    o("A_arm_z:+")
+                };
+                let r = e.step(&[a], &mut obs).unwrap();
+                assert!(!r.done(), "{shape:?} {rising:?}: rocking ended the episode: {r:?}");
+                n += (t >= 21 && r.reward > 0.0) as usize;
+            }
+            assert!(e.object_pos()[2] < 0.06, "{shape:?} was lifted, not rocked");
+            paid.push(n);
+        }
+        assert!(
+            paid[0] >= 30 && paid[1] <= 12 && paid[0] >= 4 * paid[1],
+            "{shape:?}: +0.1 on {} rocking steps under `step`, {} under `record`",
+            paid[0],
+            paid[1]
+        );
+        let lift = |rising| {
+            let mut e = env("mpl", &["thumb", "index"], &task(shape, rising), 7);
+            descend_close_lift_rewarded(&mut e, MPL_DESCEND_FROM_E8, &close, 30)
+        };
+        let ((a, ra), (b, rb)) = (lift(Rising::Step), lift(Rising::Record));
+        assert!(a.success && b.success, "{shape:?}: the scripted lift succeeds under both");
+        assert!((ra - rb).abs() < 2.5, "{shape:?}: lift rewards {ra} vs {rb}");
+    }
+}
+
 #[test]
 fn same_seed_same_trajectory_different_seed_different_start() {
     let mut task = gripper_task();

@@ -1,5 +1,5 @@
 //! `GraspEnv`: one hand, its enabled fingers and a task, over one MuJoCo `Data`.
-use super::task::{ObjectSpec, RewardKind, Shape, Task};
+use super::task::{ObjectSpec, RewardKind, Rising, Shape, Task};
 use super::{Env, EnvError, StepOutcome};
 use crate::hand::{Hand, ObsOptions};
 use crate::layout::{op_names, op_sign, split_output, Layout};
@@ -11,6 +11,10 @@ use std::sync::Arc;
 /// Object heights must rise by more than this (m) in one agent step to count as rising:
 /// a resting object jitters by ~1e-6 m, which must not earn the "rising" reward.
 pub const RISE_EPS: f64 = 1e-4;
+/// Under `rising: record`, the object must beat its record height by this much (m): a real
+/// lift raises it by about `arm_step` (1 cm) a step, while a hand squeezing a round object
+/// creeps it up by a fraction of a millimetre a step.
+pub const RECORD_EPS: f64 = 1e-3;
 
 #[derive(Debug, Clone)]
 struct Controlled {
@@ -64,6 +68,8 @@ pub struct GraspEnv {
     objects: Vec<ObjectChoice>,
     current: Option<usize>,
     prev_obj_z: f64,
+    /// The object's highest centre height this episode (for `rising: record`).
+    max_obj_z: f64,
     /// Fraction of distal sensors touching after the last step (for `touch_shaping`).
     prev_touch: f64,
     t: usize,
@@ -253,6 +259,7 @@ impl GraspEnv {
             objects,
             current: None,
             prev_obj_z: 0.0,
+            max_obj_z: 0.0,
             prev_touch: 0.0,
             t: 0,
             hold: 0,
@@ -357,7 +364,10 @@ impl GraspEnv {
     /// Reward, terminated, success for the step that just happened.
     fn reward(&mut self, z: f64) -> (f32, bool, bool) {
         let goal = self.task.goal_height;
-        let rising = z > self.prev_obj_z + RISE_EPS;
+        let rising = match self.task.rising {
+            Rising::Step => z > self.prev_obj_z + RISE_EPS,
+            Rising::Record => z > self.max_obj_z + RECORD_EPS,
+        };
         let touch_ok = self.task.reward != RewardKind::AllDistalTouch || self.all_distal_touch();
         if let Some(sh) = self.task.shaking.clone() {
             if z > goal {
@@ -442,6 +452,7 @@ impl Env for GraspEnv {
         self.hold = 0;
         self.reached_goal = false;
         self.prev_obj_z = self.data.xpos(self.object_body)[2];
+        self.max_obj_z = self.prev_obj_z;
         self.prev_touch = self.distal_fraction();
         self.write_obs(obs);
         Ok(())
@@ -489,6 +500,11 @@ impl Env for GraspEnv {
             self.prev_touch = now;
         }
         self.prev_obj_z = z;
+        // Only a rise that pays moves the record, so creeping up by less than RECORD_EPS a
+        // step never pays.
+        if z > self.max_obj_z + RECORD_EPS {
+            self.max_obj_z = z;
+        }
         self.write_obs(obs);
         let truncated = !terminated && (unstable || self.t >= self.task.steps);
         Ok(StepOutcome {

@@ -159,6 +159,25 @@ pub enum RewardKind {
     AllDistalTouch,
 }
 
+/// What counts as "the object rises" for the +0.1 of `lift_delta` and `all_distal_touch`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rising {
+    /// Higher than one step before (the study's Algorithm 7). A hand pressing on a round
+    /// object rocks it up and down and earns +0.1 on every up-tick without lifting it.
+    #[default]
+    Step,
+    /// Higher than ever before in the episode: only progress pays, so rocking the object
+    /// earns nothing after its first up-tick.
+    Record,
+}
+
+impl Rising {
+    fn is_step(&self) -> bool {
+        *self == Rising::Step
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TouchOptions {
@@ -215,6 +234,10 @@ pub struct Task {
     /// Physics steps per agent step.
     pub substeps: usize,
     pub reward: RewardKind,
+    /// `step` (default) or `record`. (Not serialised while `step`, so fingerprints and
+    /// checkpoints from before it existed still hold.)
+    #[serde(skip_serializing_if = "Rising::is_step")]
+    pub rising: Rising,
     pub touch: TouchOptions,
     /// Observe touch only (no joint positions, no arm height).
     pub touch_only: bool,
@@ -260,6 +283,7 @@ impl Default for Task {
             steps: 500,
             substeps: 10,
             reward: RewardKind::LiftDelta,
+            rising: Rising::Step,
             touch: TouchOptions::default(),
             touch_only: false,
             ops: 3,
