@@ -22,9 +22,11 @@ pub enum Command {
     },
     /// Run every stage of a curriculum that is not up to date.
     Run(RunArgs),
-    /// Where each stage run of a curriculum is: done, queued, running, failed (with its
-    /// job id and log), from the lock files and, for Slurm jobs, scontrol/sacct.
+    /// Where each stage run of a curriculum (or each trial of a sweep file) is: done,
+    /// queued, running, failed (with its job id and log), from the lock files and, for
+    /// Slurm jobs, squeue (then scontrol/sacct for the ended ones).
     Status {
+        /// A curriculum file, or a sweep file (its ancestors and trials).
         file: PathBuf,
         /// The seeds to show (default: the file's `seeds:`): `1-5`, `1,4,9`.
         #[arg(long)]
@@ -36,6 +38,11 @@ pub enum Command {
     /// index comes from SLURM_ARRAY_TASK_ID or CURRICULUM_TASK_INDEX).
     #[command(hide = true)]
     Job(JobArgs),
+    /// One seed of one sweep trial, as a job of `sweep --executor slurm` submits it (the
+    /// task index, trial x seeds + the seed's position, comes from SLURM_ARRAY_TASK_ID or
+    /// CURRICULUM_TASK_INDEX).
+    #[command(hide = true)]
+    SweepTrial(SweepTrialArgs),
     /// Validate a curriculum file (nothing runs, nothing is written).
     Validate { file: PathBuf },
     /// The stage graph with each stage's status.
@@ -171,6 +178,13 @@ pub struct RunArgs {
     /// jobs as child processes on this machine).
     #[arg(long, default_value = "local", value_parser = ["local", "slurm", "processes"])]
     pub executor: String,
+    #[command(flatten)]
+    pub slurm: SlurmArgs,
+}
+
+/// The options of `--executor slurm` (`run` and `sweep`).
+#[derive(Debug, clap::Args)]
+pub struct SlurmArgs {
     /// With --executor slurm: wait for the jobs and exit as a local run would (default:
     /// return once they are submitted).
     #[arg(long)]
@@ -190,6 +204,23 @@ pub struct RunArgs {
     /// Another sbatch argument, passed as it is (repeatable): --sbatch-arg=--qos=short.
     #[arg(long = "sbatch-arg", allow_hyphen_values = true)]
     pub sbatch_arg: Vec<String>,
+}
+
+impl SlurmArgs {
+    /// The first Slurm-only flag given, for the error of a local run.
+    pub fn given(&self) -> Option<&'static str> {
+        [
+            ("--wait", self.wait),
+            ("--partition", self.partition.is_some()),
+            ("--time", self.time.is_some()),
+            ("--cpus-per-task", self.cpus_per_task.is_some()),
+            ("--mem", self.mem.is_some()),
+            ("--sbatch-arg", !self.sbatch_arg.is_empty()),
+        ]
+        .into_iter()
+        .find(|(_, g)| *g)
+        .map(|(f, _)| f)
+    }
 }
 
 #[derive(Debug, clap::Args)]
@@ -227,6 +258,21 @@ pub struct SweepArgs {
     pub report: bool,
     /// Where checkpoints are written.
     #[arg(long, default_value = "checkpoints")]
+    pub checkpoints: PathBuf,
+    /// Where trials run: `local` (threads in this process, --jobs at a time) or `slurm`
+    /// (one sbatch job per trial and seed, arrays of trials, after the shared
+    /// ancestors' jobs; bayes submits its GP proposals in batches of --jobs).
+    #[arg(long, default_value = "local", value_parser = ["local", "slurm"])]
+    pub executor: String,
+    #[command(flatten)]
+    pub slurm: SlurmArgs,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct SweepTrialArgs {
+    /// The sweep file.
+    pub file: PathBuf,
+    #[arg(long)]
     pub checkpoints: PathBuf,
 }
 

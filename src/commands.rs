@@ -32,6 +32,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         } => env_check(&target),
         Command::Run(a) => run_curriculum(&a),
         Command::Job(a) => job(&a),
+        Command::SweepTrial(a) => crate::sweep::trial_command(&a),
         Command::Status {
             file,
             seeds,
@@ -574,22 +575,16 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
     if a.executor != "local" {
         return run_with_executor(a, &cur, &seeds, &opts);
     }
-    let slurm_only = [
-        ("--wait", a.wait),
-        ("--partition", a.partition.is_some()),
-        ("--time", a.time.is_some()),
-        ("--cpus-per-task", a.cpus_per_task.is_some()),
-        ("--mem", a.mem.is_some()),
-        ("--sbatch-arg", !a.sbatch_arg.is_empty()),
-    ];
-    if let Some((flag, _)) = slurm_only.iter().find(|(_, given)| *given) {
+    if let Some(flag) = a.slurm.given() {
         return Err(bad_input(format!(
             "{flag} is for --executor slurm; this run trains here (--executor local)"
         )));
     }
     if !a.dry_run {
         // Never train here what Slurm jobs are training now.
-        let live = crate::pipeline::executor::live_slurm_jobs(&cur, &a.checkpoints);
+        let live = crate::pipeline::executor::live_slurm_jobs(
+            &crate::pipeline::executor::jobs_dir(&cur, &a.checkpoints),
+        );
         if !live.is_empty() {
             return Err(bad_input(format!(
                 "Slurm jobs are queued or running for this curriculum: {}; wait for them (`curriculum status {}`) or scancel them",
@@ -732,27 +727,16 @@ fn run_with_executor(
     seeds: &[u64],
     opts: &crate::pipeline::runner::RunOptions,
 ) -> anyhow::Result<i32> {
-    use crate::pipeline::executor::{self, local::Processes, slurm, Executor, JobOptions, Target};
+    use crate::pipeline::executor::{
+        self, local::Processes, Executor, JobCommand, JobOptions, Target,
+    };
     let curs = seed_curricula(cur, seeds)?;
     let targets = Target::list(&curs);
     let file = std::path::absolute(&a.file)
         .map_err(|e| bad_input(format!("{}: {e}", a.file.display())))?;
-    let binary = match std::env::var_os("CURRICULUM_BIN") {
-        Some(b) => std::path::PathBuf::from(b),
-        None => std::env::current_exe()?,
-    };
+    let binary = job_binary()?;
     let mut exec: Box<dyn Executor> = if a.executor == "slurm" {
-        let f = &cur.executor.slurm;
-        if a.cpus_per_task == Some(0) {
-            return Err(bad_input("--cpus-per-task 0: give at least 1"));
-        }
-        Box::new(slurm::Slurm::new(slurm::SlurmOptions {
-            partition: a.partition.clone().or(f.partition.clone()),
-            time: a.time.clone().or(f.time.clone()),
-            cpus_per_task: a.cpus_per_task.or(f.cpus_per_task),
-            mem: a.mem.clone().or(f.mem.clone()),
-            sbatch_args: f.sbatch_args.iter().chain(&a.sbatch_arg).cloned().collect(),
-        })?)
+        Box::new(slurm_executor(&a.slurm, &cur.executor.slurm)?)
     } else {
         Box::new(Processes::new(opts.jobs))
     };
@@ -768,13 +752,17 @@ fn run_with_executor(
             format!(", seeds {seeds:?}")
         }
     );
-    let jo = JobOptions {
-        file,
-        seeds: seeds.to_vec(),
-        seed: a.seed,
+    let jo = JobOptions::for_curriculum(
+        cur,
+        &a.checkpoints,
+        JobCommand::Stage {
+            file,
+            seeds: seeds.to_vec(),
+            seed: a.seed,
+        },
         binary,
-        wait: a.wait,
-    };
+        a.slurm.wait,
+    );
     let sum = executor::run_distributed(&targets, opts, &jo, exec.as_mut())?;
     if a.dry_run || !sum.waited {
         return Ok(0);
@@ -804,21 +792,69 @@ fn run_with_executor(
     Ok(0)
 }
 
+/// The binary jobs run: this one, or `CURRICULUM_BIN`.
+pub fn job_binary() -> anyhow::Result<std::path::PathBuf> {
+    Ok(match std::env::var_os("CURRICULUM_BIN") {
+        Some(b) => std::path::PathBuf::from(b),
+        None => std::env::current_exe()?,
+    })
+}
+
+/// The Slurm executor with the flags, else the curriculum file's `executor.slurm`
+/// (exit 2 without `sbatch`).
+pub fn slurm_executor(
+    a: &crate::cli::SlurmArgs,
+    f: &crate::pipeline::spec::SlurmSpec,
+) -> anyhow::Result<crate::pipeline::executor::slurm::Slurm> {
+    use crate::pipeline::executor::slurm::{Slurm, SlurmOptions};
+    if a.cpus_per_task == Some(0) {
+        return Err(bad_input("--cpus-per-task 0: give at least 1"));
+    }
+    Slurm::new(SlurmOptions {
+        partition: a.partition.clone().or(f.partition.clone()),
+        time: a.time.clone().or(f.time.clone()),
+        cpus_per_task: a.cpus_per_task.or(f.cpus_per_task),
+        mem: a.mem.clone().or(f.mem.clone()),
+        sbatch_args: f.sbatch_args.iter().chain(&a.sbatch_arg).cloned().collect(),
+    })
+}
+
+/// A job's task index: `SLURM_ARRAY_TASK_ID`, else `CURRICULUM_TASK_INDEX` (the
+/// `processes` executor's), else 0.
+pub fn task_index() -> anyhow::Result<usize> {
+    let index_var = ["SLURM_ARRAY_TASK_ID", "CURRICULUM_TASK_INDEX"]
+        .iter()
+        .find_map(|v| std::env::var(v).ok().map(|x| (*v, x)));
+    match &index_var {
+        Some((v, x)) => x
+            .trim()
+            .parse()
+            .map_err(|_| bad_input(format!("{v}={x}: not a task index"))),
+        None => Ok(0),
+    }
+}
+
+/// The node a job runs on, and its Slurm job, for the job's first line.
+pub fn job_host() -> String {
+    let host = std::env::var("SLURMD_NODENAME").unwrap_or_else(|_| {
+        std::fs::read_to_string("/proc/sys/kernel/hostname")
+            .map(|h| h.trim().to_string())
+            .unwrap_or_default()
+    });
+    format!(
+        "{host}{}",
+        std::env::var("SLURM_JOB_ID")
+            .map(|j| format!(" (slurm job {j})"))
+            .unwrap_or_default()
+    )
+}
+
 /// `curriculum job`: one stage run of a distributed run, through the same `runner::run`
 /// as a local run (`--only STAGE`).
 fn job(a: &JobArgs) -> anyhow::Result<i32> {
     use crate::pipeline::runner::{run, RunOptions};
     let cur = load_curriculum(&a.file, a.seed)?;
-    let index_var = ["SLURM_ARRAY_TASK_ID", "CURRICULUM_TASK_INDEX"]
-        .iter()
-        .find_map(|v| std::env::var(v).ok().map(|x| (*v, x)));
-    let index: usize = match &index_var {
-        Some((v, x)) => x
-            .trim()
-            .parse()
-            .map_err(|_| bad_input(format!("{v}={x}: not a task index")))?,
-        None => 0,
-    };
+    let index = task_index()?;
     let cur = match seeds_flag(a.seeds.as_deref())? {
         Some(list) => {
             let seed = list.get(index).ok_or_else(|| {
@@ -845,22 +881,15 @@ fn job(a: &JobArgs) -> anyhow::Result<i32> {
         };
         std::env::set_var("RAYON_NUM_THREADS", threads.to_string());
     }
-    let host = std::env::var("SLURMD_NODENAME").unwrap_or_else(|_| {
-        std::fs::read_to_string("/proc/sys/kernel/hostname")
-            .map(|h| h.trim().to_string())
-            .unwrap_or_default()
-    });
     println!(
-        "job: curriculum {} stage {}{} on {host}{}",
+        "job: curriculum {} stage {}{} on {}",
         cur.name,
         a.stage,
         cur.seed_dir
             .as_ref()
             .map(|d| format!(" ({d})"))
             .unwrap_or_default(),
-        std::env::var("SLURM_JOB_ID")
-            .map(|j| format!(" (slurm job {j})"))
-            .unwrap_or_default()
+        job_host()
     );
     let opts = RunOptions {
         only: Some(a.stage.clone()),
@@ -903,25 +932,50 @@ fn seed_curricula(
         .collect()
 }
 
-/// `curriculum status`.
+/// `curriculum status FILE`: a curriculum's stage runs, or a sweep's ancestors and trials.
 fn status(file: &Path, seeds: Option<&str>, root: &Path) -> anyhow::Result<i32> {
     use crate::pipeline::executor::{self, slurm::Slurm, Executor, Target};
-    let cur = load_curriculum(file, None)?;
-    let seeds = seeds_flag(seeds)?.unwrap_or_else(|| cur.seeds.clone());
-    let curs = seed_curricula(&cur, &seeds)?;
-    let targets = Target::list(&curs);
     let mut slurm = Slurm::new(Default::default()).ok();
-    let (rows, note) = executor::status(
-        &targets,
-        root,
-        slurm.as_mut().map(|s| s as &mut dyn Executor),
-    )?;
-    println!(
-        "curriculum {} ({}), checkpoints in {}",
-        cur.name,
-        file.display(),
-        root.join(&cur.name).display()
-    );
+    let (rows, note) = if crate::sweep::is_sweep_file(file) {
+        if seeds.is_some() {
+            return Err(bad_input(
+                "--seeds: a sweep's trials run the seeds its file names (`seeds:`)",
+            ));
+        }
+        let sw = crate::sweep::Sweep::load(file).map_err(bad_input)?;
+        println!(
+            "sweep {} ({}): {} trials of stage `{}` of {}, in {}",
+            sw.name,
+            file.display(),
+            sw.trials,
+            sw.stage,
+            sw.base_path.display(),
+            sw.dir(root).display()
+        );
+        crate::sweep::distributed::status(
+            &sw,
+            root,
+            slurm.as_mut().map(|s| s as &mut dyn Executor),
+        )?
+    } else {
+        let cur = load_curriculum(file, None)?;
+        let seeds = seeds_flag(seeds)?.unwrap_or_else(|| cur.seeds.clone());
+        let curs = seed_curricula(&cur, &seeds)?;
+        let targets = Target::list(&curs);
+        println!(
+            "curriculum {} ({}), checkpoints in {}",
+            cur.name,
+            file.display(),
+            root.join(&cur.name).display()
+        );
+        executor::status(
+            &targets,
+            root,
+            &executor::jobs_dir(&cur, root),
+            None,
+            slurm.as_mut().map(|s| s as &mut dyn Executor),
+        )?
+    };
     let mut t = crate::inspect::Table::new(&["stage run", "state", "job", "", "log"]);
     let mut counts: std::collections::BTreeMap<String, usize> = Default::default();
     for r in &rows {

@@ -219,10 +219,22 @@ fn scaled_inputs_are_the_raw_ones_mapped_onto_unit_ranges() {
         for (i, n) in l.inputs.iter().enumerate() {
             let [lo, hi] = range(n);
             let want = ((a[i] as f64 - lo) / (hi - lo)) as f32;
-            assert!((b[i] - want).abs() < 1e-4, "{n} at step {t}: {} vs {want}", b[i]);
-            assert!((-1e-3..=1.0 + 1e-3).contains(&b[i]), "{n} = {} is not in [0, 1]", b[i]);
+            assert!(
+                (b[i] - want).abs() < 1e-4,
+                "{n} at step {t}: {} vs {want}",
+                b[i]
+            );
+            assert!(
+                (-1e-3..=1.0 + 1e-3).contains(&b[i]),
+                "{n} = {} is not in [0, 1]",
+                b[i]
+            );
         }
-        touched |= l.inputs.iter().zip(&b).any(|(n, &v)| n.starts_with("touch:") && v > 0.0);
+        touched |= l
+            .inputs
+            .iter()
+            .zip(&b)
+            .any(|(n, &v)| n.starts_with("touch:") && v > 0.0);
     }
     assert!(touched, "the test squeezes: some touch input is non-zero");
 }

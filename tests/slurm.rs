@@ -408,3 +408,218 @@ fn slurm_failed_stage_cancels_its_dependants_and_is_reported() {
     assert_eq!(submitted, ["bad", "after_bad"], "{out}");
     assert_eq!(lock(&ck, "failing", None).stages.len(), 4);
 }
+
+/// tests/sweep.rs's tiny curriculum: `warmup`, then `tuned`, the stage a sweep tunes.
+const SWEEP_BASE: &str = r#"name: tinysweep
+hand: gripper
+seed: 3
+defaults:
+  agent: {hidden: [32, 32], batch: 16, learning_starts: 50, replay: {capacity: 5000}, target_update: 50,
+          epsilon: {over_episodes: 10}}
+  task: {object: sphere, start_height: 0.15, goal_height: 0.26, steps: 25}
+executor:
+  slurm: {time: "10:00"}
+stages:
+  warmup:
+    fingers: [claw_left, claw_right]
+    train: {episodes: 4, threads: 1}
+  tuned:
+    from: warmup
+    train: {episodes: 6, until: {success_rate: 0.9, window: 5}, checkpoint_every: 3, threads: 1}
+"#;
+
+/// The rows of a trials.csv without the wall-clock column.
+fn trial_rows(path: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let wall = header.iter().position(|h| *h == "wall_seconds").unwrap();
+    lines
+        .map(|l| {
+            l.split(',')
+                .enumerate()
+                .filter(|(i, _)| *i != wall)
+                .map(|(_, f)| f.to_string())
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn slurm_sweep_runs_trials_as_jobs_like_a_local_sweep() {
+    if let Err(why) = ensure_slurm() {
+        eprintln!("SKIPPED slurm_sweep_runs_trials_as_jobs_like_a_local_sweep: {why}");
+        return;
+    }
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let cluster = Cluster::start();
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("tiny.yaml"), SWEEP_BASE).unwrap();
+    // Bayes: the initial design is one array; then GP proposals one at a time (--jobs 1),
+    // each from every trial before it, as a local sweep with --jobs 1 proposes them.
+    let (trials, initial, batch): (usize, usize, usize) = (3, 2, 1);
+    let sweep = format!(
+        "name: lr\nbase: tiny.yaml\nstage: tuned\nmethod: bayes\ntrials: {trials}\ninitial: {initial}\nseed: 4\nobjective: episodes\n\
+         space:\n  agent.lr: {{log_uniform: [0.0001, 0.01]}}\n  agent.epsilon.over_episodes: {{int_uniform: [2, 8]}}\n"
+    );
+    let file = tmp.path().join("lr.yaml");
+    std::fs::write(&file, sweep).unwrap();
+    let f = file.to_str().unwrap();
+    let (local, slurm) = (tmp.path().join("local"), tmp.path().join("slurm"));
+    let (lc, sc) = (local.to_str().unwrap(), slurm.to_str().unwrap());
+    let jobs = batch.to_string();
+    let t0 = std::time::Instant::now();
+    let (code, out) = cluster.cli(&["sweep", f, "--checkpoints", lc, "--jobs", &jobs], &[]);
+    assert_eq!(code, 0, "{out}");
+    let slurm_sweep = [
+        "sweep",
+        f,
+        "--checkpoints",
+        sc,
+        "--jobs",
+        &jobs,
+        "--executor",
+        "slurm",
+    ];
+    let submitted = |out: &str| -> Vec<String> {
+        out.lines()
+            .filter_map(|l| l.trim().strip_prefix("submitted "))
+            .map(String::from)
+            .collect()
+    };
+    // Without --wait, on hold: the ancestor once, then the initial design as one array
+    // after it; the GP's trials wait for a later call.
+    let (code, out) = cluster.cli(&[&slurm_sweep[..], &["--sbatch-arg=--hold"]].concat(), &[]);
+    assert_eq!(code, 0, "{out}");
+    let sub = submitted(&out);
+    assert_eq!(sub.len(), 2, "{out}");
+    assert!(sub[0].starts_with("warmup "), "{out}");
+    let design: Vec<String> = (0..initial).map(|k| format!("{k}=trial-{k}")).collect();
+    assert!(
+        sub[1].starts_with("tuned ")
+            && sub[1].contains(&format!("tasks [{}]", design.join(", ")))
+            && sub[1].contains(" after "),
+        "the initial design is one array after the ancestor's job: {out}"
+    );
+    assert!(
+        out.contains(&format!(
+            "{} more trial(s) are proposed by the GP",
+            trials - initial
+        )),
+        "{out}"
+    );
+    // A rerun while they are queued submits nothing.
+    let (code, out) = cluster.cli(&slurm_sweep, &[]);
+    assert_eq!(code, 0, "{out}");
+    assert!(submitted(&out).is_empty(), "{out}");
+    assert_eq!(
+        out.matches("already queued as job").count(),
+        1 + initial,
+        "{out}"
+    );
+    let (code, st) = cluster.cli(&["status", f, "--checkpoints", sc], &[]);
+    assert_eq!(code, 0, "{st}");
+    assert!(st.contains(&format!("{} queued", 1 + initial)), "{st}");
+    // Released, `--wait` follows them and submits the GP's batches as results come in.
+    let held: Vec<String> = [
+        Registry::load(&slurm.join("tinysweep/jobs")).unwrap(),
+        Registry::load(&slurm.join("tinysweep/sweeps/lr/jobs")).unwrap(),
+    ]
+    .iter()
+    .flat_map(|r| r.groups.iter().map(|g| g.id.clone()))
+    .collect();
+    let rel = cluster.tool("scontrol", &["release", &held.join(",")]);
+    let slurm_wait = [&slurm_sweep[..], &["--wait"]].concat();
+    let (code, out) = cluster.cli(&slurm_wait, &[]);
+    assert_eq!(code, 0, "{rel}\n{out}");
+    eprintln!("local + slurm sweep: {:.1} s", t0.elapsed().as_secs_f64());
+    let gp_batches = (trials - initial).div_ceil(batch);
+    assert_eq!(submitted(&out).len(), gp_batches, "{out}");
+    let sdir = |root: &Path| root.join("tinysweep/sweeps/lr");
+    // The same proposals (the GP's too), the same trials, trained the same.
+    let props = |root: &Path| {
+        let v: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(sdir(root).join("proposals.json")).unwrap(),
+        )
+        .unwrap();
+        v["trials"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| (t["point"].clone(), t["values"].clone()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(props(&local), props(&slurm));
+    assert_eq!(props(&slurm).len(), trials);
+    for k in 0..trials {
+        let trial = |root: &Path| sdir(root).join(format!("trial-{k}"));
+        let (l, s) = (
+            Lock::load(&trial(&local).join("curriculum.lock")).unwrap(),
+            Lock::load(&trial(&slurm).join("curriculum.lock")).unwrap(),
+        );
+        let (le, se) = (&l.stages["tuned"], &s.stages["tuned"]);
+        assert_eq!(le.fingerprint, se.fingerprint, "trial-{k}");
+        assert_eq!(le.outcome, se.outcome, "trial-{k}");
+        assert_eq!(
+            Some(file_hash(&trial(&slurm).join("tuned/final.safetensors")).unwrap()),
+            se.checkpoint_hash,
+            "trial-{k}"
+        );
+        let m =
+            |root: &Path| std::fs::read_to_string(trial(root).join("tuned/metrics.csv")).unwrap();
+        assert_eq!(m(&local), m(&slurm), "trial-{k}: the same episodes");
+    }
+    let rows = trial_rows(&sdir(&slurm).join("trials.csv"));
+    assert_eq!(rows.len(), trials, "one row per trial: {rows:?}");
+    assert_eq!(
+        rows,
+        trial_rows(&sdir(&local).join("trials.csv")),
+        "the same objectives"
+    );
+    assert!(sdir(&slurm).join("best.yaml").exists());
+    assert!(sdir(&slurm).join("sweep.svg").exists());
+    let groups_now = (
+        groups(&slurm, "tinysweep"),
+        Registry::load(&sdir(&slurm).join("jobs"))
+            .unwrap()
+            .groups
+            .len(),
+    );
+    assert_eq!(groups_now, (1, 1 + gp_batches), "{out}");
+
+    // status: the ancestor and every trial, with their jobs.
+    let (code, st) = cluster.cli(&["status", f, "--checkpoints", sc], &[]);
+    assert_eq!(code, 0, "{st}");
+    for k in 0..trials {
+        assert!(st.contains(&format!("trial-{k}/tuned")), "{st}");
+    }
+    assert!(
+        st.lines()
+            .any(|l| l.trim_start().starts_with("warmup ") && l.contains("done")),
+        "{st}"
+    );
+    // --report from the trials' outputs.
+    let (code, rep) = cluster.cli(&["sweep", f, "--checkpoints", sc, "--report"], &[]);
+    assert_eq!(code, 0, "{rep}");
+    assert!(
+        rep.contains(&format!("{trials} of {trials} trials finished")),
+        "{rep}"
+    );
+
+    // A second call submits nothing.
+    let (code, out) = cluster.cli(&slurm_wait, &[]);
+    assert_eq!(code, 0, "{out}");
+    assert!(!out.contains("submitted "), "{out}");
+    assert!(out.contains("nothing was submitted"), "{out}");
+    assert_eq!(
+        (
+            groups(&slurm, "tinysweep"),
+            Registry::load(&sdir(&slurm).join("jobs"))
+                .unwrap()
+                .groups
+                .len()
+        ),
+        groups_now
+    );
+    assert_eq!(trial_rows(&sdir(&slurm).join("trials.csv")), rows);
+}

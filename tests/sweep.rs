@@ -139,7 +139,10 @@ fn bayes_never_proposes_the_same_parameters_twice_and_stops_when_a_discrete_spac
     // 3 x 2 = 6 distinct settings. The GP would otherwise keep proposing the best one
     // (many cube points decode to it); failed trials count as tried too.
     let s = space(&[
-        ("agent.hidden", Dist::Choice(vals(&["[64]", "[128]", "[256]"]))),
+        (
+            "agent.hidden",
+            Dist::Choice(vals(&["[64]", "[128]", "[256]"])),
+        ),
         ("agent.batch", Dist::IntUniform([16, 17])),
     ]);
     let mut b = sampler::make(Method::Bayes, &s, 11, 2);
@@ -151,12 +154,19 @@ fn bayes_never_proposes_the_same_parameters_twice_and_stops_when_a_discrete_spac
             break;
         };
         let v = s.decode(&p);
-        assert!(!seen.contains(&v), "trial {k} repeats {v:?} (seen {seen:?})");
+        assert!(
+            !seen.contains(&v),
+            "trial {k} repeats {v:?} (seen {seen:?})"
+        );
         seen.push(v);
         if k == 3 {
             h.tried.push(p); // this trial failed: no objective
         } else {
-            let y = if seen.last().unwrap()[0] == vals(&["[128]"])[0] { 0.0 } else { 1.0 };
+            let y = if seen.last().unwrap()[0] == vals(&["[128]"])[0] {
+                0.0
+            } else {
+                1.0
+            };
             h.done.push((p, y));
         }
     }

@@ -135,7 +135,11 @@ impl GraspEnv {
                 obs_affine.push(unit(m.jnt_range(id)));
             } else if let Some(s) = name.strip_prefix("touch:") {
                 obs_touch.push(m.sensor_span(m.id(ObjKind::Sensor, s)?).0);
-                let clip = if task.touch.binary { 1.0 } else { task.touch.clip };
+                let clip = if task.touch.binary {
+                    1.0
+                } else {
+                    task.touch.clip
+                };
                 obs_affine.push(unit([0.0, clip]));
             }
         }

@@ -97,11 +97,20 @@ impl Lock {
         stage: &str,
         entry: Entry,
     ) -> anyhow::Result<Lock> {
+        Lock::update(path, |lock| {
+            lock.curriculum = curriculum.to_string();
+            lock.format_version = format_version;
+            lock.stages.insert(stage.to_string(), entry);
+        })
+    }
+
+    /// Change the lock on disk under the file lock: re-read it, apply `f`, write it back
+    /// atomically (a job may be recording its stage at the same time). Returns the lock
+    /// as written.
+    pub fn update(path: &Path, f: impl FnOnce(&mut Lock)) -> anyhow::Result<Lock> {
         let _held = FileLock::exclusive(path)?;
         let mut lock = Lock::load(path)?;
-        lock.curriculum = curriculum.to_string();
-        lock.format_version = format_version;
-        lock.stages.insert(stage.to_string(), entry);
+        f(&mut lock);
         lock.save(path)?;
         Ok(lock)
     }

@@ -21,13 +21,13 @@
 //! proposes nothing and the sweep ends early.
 use super::sampler::{trial_rng, uniform_point, History, Sampler};
 use super::space::Space;
-use std::collections::HashSet;
 use egobox_gp::correlation_models::SquaredExponentialCorr;
 use egobox_gp::mean_models::ConstantMean;
 use egobox_gp::GaussianProcess;
 use linfa::prelude::Dataset;
 use ndarray::{Array1, Array2};
 use rand::Rng;
+use std::collections::HashSet;
 
 pub struct BayesSampler {
     space: Space,

@@ -79,7 +79,7 @@ impl Proposals {
         }
         Ok(p)
     }
-    fn save(&self, sw: &Sweep, root: &Path) -> anyhow::Result<()> {
+    pub fn save(&self, sw: &Sweep, root: &Path) -> anyhow::Result<()> {
         let path = Self::path(sw, root);
         crate::checkpoint::write_atomic(
             &path,
@@ -102,7 +102,7 @@ pub struct SweepReport {
 /// Make a trial folder see the shared ancestors: a relative symlink per ancestor stage
 /// folder, and their lock entries copied from the ancestors' lock (refreshed every time,
 /// so a rerun ancestor makes the trial rerun as "parent checkpoint changed").
-fn link_ancestors(
+pub fn link_ancestors(
     sw: &Sweep,
     trial: &crate::pipeline::spec::Curriculum,
     seed: Option<u64>,
@@ -131,7 +131,6 @@ fn link_ancestors(
     }
     let alock = Lock::load(&curriculum_dir(&anc, root).join("curriculum.lock"))?;
     let tlock_path = tdir.join("curriculum.lock");
-    let mut tlock = Lock::load(&tlock_path)?;
     for a in &sw.ancestors {
         let link = tdir.join(a);
         let target = rel.join(a);
@@ -148,18 +147,23 @@ fn link_ancestors(
             ),
             Err(_) => std::os::unix::fs::symlink(&target, &link)?,
         }
-        match alock.stages.get(a) {
-            Some(e) => {
-                tlock.stages.insert(a.clone(), e.clone());
-            }
-            None => {
-                tlock.stages.remove(a);
+    }
+    // Under the lock's file lock: the trial's own job may be recording its stage.
+    Lock::update(&tlock_path, |tlock| {
+        for a in &sw.ancestors {
+            match alock.stages.get(a) {
+                Some(e) => {
+                    tlock.stages.insert(a.clone(), e.clone());
+                }
+                None => {
+                    tlock.stages.remove(a);
+                }
             }
         }
-    }
-    tlock.curriculum = trial.name.clone();
-    tlock.format_version = crate::checkpoint::FORMAT_VERSION;
-    tlock.save(&tlock_path)
+        tlock.curriculum = trial.name.clone();
+        tlock.format_version = crate::checkpoint::FORMAT_VERSION;
+    })?;
+    Ok(())
 }
 
 /// Run one trial over its seeds through the runner; returns whether its stage trained
@@ -172,12 +176,10 @@ fn run_trial(
 ) -> anyhow::Result<(bool, bool)> {
     let mut trained = false;
     for seed in sw.seed_list() {
-        let tc = sw
-            .trial_curriculum(p.trial, &p.values, seed)
-            .map_err(crate::commands::bad_input)?;
-        link_ancestors(sw, &tc, seed, &opts.root)?;
-        let r = runner::run(
-            &tc,
+        let r = run_trial_seed(
+            sw,
+            p,
+            seed,
             &RunOptions {
                 jobs: 1,
                 root: opts.root.clone(),
@@ -191,6 +193,57 @@ fn run_trial(
         }
     }
     Ok((trained, false))
+}
+
+/// One seed of one trial: link the shared ancestors into the trial's folder, then the
+/// runner on the trial's curriculum. The local driver calls it in a thread, a
+/// `sweep-trial` job (`sweep --executor slurm`) on a node: one code path for training.
+pub fn run_trial_seed(
+    sw: &Sweep,
+    p: &Proposal,
+    seed: Option<u64>,
+    opts: &RunOptions,
+) -> anyhow::Result<runner::RunReport> {
+    let tc = sw
+        .trial_curriculum(p.trial, &p.values, seed)
+        .map_err(crate::commands::bad_input)?;
+    link_ancestors(sw, &tc, seed, &opts.root)?;
+    runner::run(&tc, opts)
+}
+
+/// `--dry-run`: every trial's values (recorded, or as the sampler would propose them),
+/// each trial's curriculum derived (so validated); nothing is written.
+pub fn list_trials(sw: &Sweep, props: &Proposals) -> anyhow::Result<()> {
+    let mut s = sampler::make(sw.method, &sw.space, sw.seed, sw.initial);
+    println!("trials:");
+    for k in 0..sw.trials {
+        let p = match props.trials.get(k) {
+            Some(p) => p.clone(),
+            None if sw.method == sampler::Method::Bayes && k >= sw.initial => {
+                println!(
+                    "  trial-{k:<4} (proposed by the GP once {} trials are done)",
+                    sw.initial
+                );
+                continue;
+            }
+            None => {
+                let point = s.propose(k, &History::default()).expect("a point");
+                Proposal {
+                    trial: k,
+                    values: sw.space.decode(&point),
+                    point,
+                    how: String::new(),
+                }
+            }
+        };
+        // Each trial's curriculum is derived (and so validated) here.
+        for seed in sw.seed_list() {
+            sw.trial_curriculum(k, &p.values, seed)
+                .map_err(crate::commands::bad_input)?;
+        }
+        println!("  trial-{k:<4} {}", output::show_params(sw, &p.values));
+    }
+    Ok(())
 }
 
 /// Run the sweep: ancestors, then trials `jobs` at a time, writing trials.csv, best.yaml
@@ -245,35 +298,7 @@ pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
     }
     let mut props = Proposals::load(sw, &opts.root)?;
     if opts.dry_run {
-        let mut s = sampler::make(sw.method, &sw.space, sw.seed, sw.initial);
-        println!("trials:");
-        for k in 0..sw.trials {
-            let p = match props.trials.get(k) {
-                Some(p) => p.clone(),
-                None if sw.method == sampler::Method::Bayes && k >= sw.initial => {
-                    println!(
-                        "  trial-{k:<4} (proposed by the GP once {} trials are done)",
-                        sw.initial
-                    );
-                    continue;
-                }
-                None => {
-                    let point = s.propose(k, &History::default()).expect("a point");
-                    Proposal {
-                        trial: k,
-                        values: sw.space.decode(&point),
-                        point,
-                        how: String::new(),
-                    }
-                }
-            };
-            // Each trial's curriculum is derived (and so validated) here.
-            for seed in sw.seed_list() {
-                sw.trial_curriculum(k, &p.values, seed)
-                    .map_err(crate::commands::bad_input)?;
-            }
-            println!("  trial-{k:<4} {}", output::show_params(sw, &p.values));
-        }
+        list_trials(sw, &props)?;
         return Ok(SweepReport::default());
     }
     std::fs::create_dir_all(&dir)?;
@@ -346,7 +371,9 @@ pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
                                 n if n.is_empty() => "nothing is left to propose".to_string(),
                                 n => n,
                             };
-                            say(&format!("no trial-{k}: {why}; the sweep ends after {k} trials"));
+                            say(&format!(
+                                "no trial-{k}: {why}; the sweep ends after {k} trials"
+                            ));
                             break;
                         };
                         let p = Proposal {

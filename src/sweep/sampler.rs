@@ -107,6 +107,10 @@ pub fn make(method: Method, space: &Space, seed: u64, initial: usize) -> Box<dyn
     match method {
         Method::Grid => Box::new(GridSampler::new(space.clone())),
         Method::Random => Box::new(RandomSampler::new(space.dims(), seed)),
-        Method::Bayes => Box::new(super::bayes::BayesSampler::new(space.clone(), seed, initial)),
+        Method::Bayes => Box::new(super::bayes::BayesSampler::new(
+            space.clone(),
+            seed,
+            initial,
+        )),
     }
 }

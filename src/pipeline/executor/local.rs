@@ -144,12 +144,15 @@ impl Executor for Processes {
         Ok(Submitted { id, logs })
     }
 
-    fn poll(&mut self, ids: &[String]) -> anyhow::Result<BTreeMap<(String, u32), TaskState>> {
+    fn poll(
+        &mut self,
+        tasks: &[(String, u32)],
+    ) -> anyhow::Result<BTreeMap<(String, u32), TaskState>> {
         self.step()?;
         Ok(self
             .tasks
             .iter()
-            .filter(|t| ids.contains(&t.group))
+            .filter(|t| tasks.iter().any(|(g, _)| *g == t.group))
             .map(|t| ((t.group.clone(), t.index), t.state.clone()))
             .collect())
     }

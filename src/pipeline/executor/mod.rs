@@ -12,7 +12,10 @@
 //!
 //! Submitted jobs are listed in `<checkpoints>/<name>/jobs/registry.json` (with their
 //! logs beside it), so that a rerun does not submit a stage run that is still queued or
-//! running, and `curriculum status` can show job ids and states.
+//! running, and `curriculum status` can show job ids and states. A sweep's trials are
+//! stage runs of the same kind (`curriculum sweep-trial SWEEP`, one seed of one trial):
+//! `sweep --executor slurm` submits them through [`submit`] too, with their registry
+//! in `<checkpoints>/<name>/sweeps/<sweep>/jobs/`, after the shared ancestors' jobs.
 pub mod local;
 pub mod slurm;
 
@@ -96,8 +99,12 @@ pub trait Executor {
     /// Submit a group; its tasks start once their dependencies completed, and are
     /// cancelled when one fails.
     fn submit(&mut self, group: &Group, deps: &[Dep]) -> anyhow::Result<Submitted>;
-    /// The state of every task of these groups, by (group id, index).
-    fn poll(&mut self, ids: &[String]) -> anyhow::Result<BTreeMap<(String, u32), TaskState>>;
+    /// The state of these tasks (group id, index), and maybe of other tasks of their
+    /// groups. A task missing from the answer is unknown to the executor.
+    fn poll(
+        &mut self,
+        tasks: &[(String, u32)],
+    ) -> anyhow::Result<BTreeMap<(String, u32), TaskState>>;
     /// Cancel these groups' tasks that have not ended.
     fn cancel(&mut self, ids: &[String]) -> anyhow::Result<()>;
     /// Jobs go on without this process (Slurm): `run` may return after submitting.
@@ -166,7 +173,8 @@ impl Registry {
     }
 }
 
-/// One curriculum of the run (a seed of it, or the only one) and its task index.
+/// One curriculum of the run (a seed of it, one seed of a sweep trial, or the only one)
+/// and its task index.
 pub struct Target<'a> {
     pub cur: &'a Curriculum,
     pub index: u32,
@@ -185,22 +193,101 @@ impl Target<'_> {
     }
 }
 
+/// Stage runs and a job of each: (stage, seed_dir) -> (group id, task index).
+pub type Handles = BTreeMap<(String, Option<String>), (String, u32)>;
+
+/// What a task runs (this binary, on one stage run).
+#[derive(Debug, Clone)]
+pub enum JobCommand {
+    /// `curriculum job FILE --stage S --checkpoints DIR [--seeds LIST] [--seed N]`: the
+    /// task index is the seed's position in `seeds` (0 without seeds).
+    Stage {
+        /// The curriculum file (absolute: jobs may start elsewhere).
+        file: PathBuf,
+        seeds: Vec<u64>,
+        /// `--seed` override, passed on.
+        seed: Option<u64>,
+    },
+    /// `curriculum sweep-trial SWEEP --checkpoints DIR`: one seed of one trial of a
+    /// sweep; the task index is `trial x seeds + the seed's position`.
+    SweepTrial {
+        /// The sweep file (absolute).
+        file: PathBuf,
+    },
+}
+
 /// How the jobs are to be called.
 #[derive(Debug, Clone)]
 pub struct JobOptions {
-    /// The curriculum file (absolute: jobs may start elsewhere).
-    pub file: PathBuf,
-    /// The seed list the task indices point into (empty: one run, index 0).
-    pub seeds: Vec<u64>,
-    /// `--seed` override, passed on.
-    pub seed: Option<u64>,
+    pub command: JobCommand,
     /// The binary the jobs run (this one unless `CURRICULUM_BIN` says otherwise).
     pub binary: PathBuf,
     /// Wait for the jobs to end (always, for an executor that is not detached).
     pub wait: bool,
+    /// The registry and the logs: `<checkpoints>/<name>/jobs/` for a curriculum,
+    /// `<checkpoints>/<name>/sweeps/<sweep>/jobs/` for a sweep's trials. Its parent's
+    /// `.run.pid` is held while submitting.
+    pub jobs_dir: PathBuf,
+    /// Job names are `<label>/<stage>`.
+    pub label: String,
+    /// Submit only this stage of every target (a sweep trial's tuned stage); the
+    /// targets' other stages must be up to date or have a job in `upstream`. None: every
+    /// stage.
+    pub stage: Option<String>,
+    /// Jobs recorded elsewhere that these targets' stage runs wait for (a sweep's shared
+    /// ancestors, submitted by the base curriculum's own `submit`), keyed by the stage
+    /// and the TARGET's seed_dir.
+    pub upstream: Handles,
 }
 
-/// What a distributed run ended with (after `--wait`), for the exit code.
+impl JobOptions {
+    /// The jobs of `run --executor`: every stage of the curriculum `cur`.
+    pub fn for_curriculum(
+        cur: &Curriculum,
+        root: &Path,
+        command: JobCommand,
+        binary: PathBuf,
+        wait: bool,
+    ) -> JobOptions {
+        JobOptions {
+            command,
+            binary,
+            wait,
+            jobs_dir: jobs_dir(cur, root),
+            label: cur.name.clone(),
+            stage: None,
+            upstream: Handles::new(),
+        }
+    }
+}
+
+/// A job followed to its end: one stage run of one target.
+#[derive(Debug, Clone)]
+pub struct Watched {
+    /// The target's position in the list given to [`submit`].
+    pub target: usize,
+    pub stage: String,
+    pub seed_dir: Option<String>,
+    pub id: String,
+    pub index: u32,
+    pub log: PathBuf,
+}
+
+impl Watched {
+    pub fn task(&self) -> (String, u32) {
+        (self.id.clone(), self.index)
+    }
+    /// `seed-1/b`, `trial-3/tuned`.
+    pub fn name(&self) -> String {
+        tag(&self.seed_dir, &self.stage)
+    }
+    /// `13_1`.
+    pub fn job(&self) -> String {
+        task_id(&self.id, self.index)
+    }
+}
+
+/// What a submission did and, after waiting, how its stage runs ended.
 #[derive(Debug, Default)]
 pub struct Summary {
     pub submitted: usize,
@@ -211,12 +298,29 @@ pub struct Summary {
     pub blocked: Vec<String>,
     /// `seed-1/b: job 13_1 failed (FAILED exit 1:0); log ...`
     pub failed: Vec<String>,
+    /// The jobs submitted now or found queued or running: what `--wait` follows.
+    pub watched: Vec<Watched>,
+    /// Every stage run with a job queued, running or submitted now (with `upstream`).
+    pub jobs: Handles,
+    /// The groups submitted now (cancelled if a later submission of the same command
+    /// fails).
+    pub submitted_ids: Vec<String>,
 }
 
-fn tag(seed_dir: &Option<String>, stage: &str) -> String {
+/// A stage run's name as shown: `seed-1/b`, and `trial-3/tuned` for a sweep trial
+/// (whose folder is `sweeps/<sweep>/trial-3`).
+pub fn tag(seed_dir: &Option<String>, stage: &str) -> String {
     match seed_dir {
-        Some(d) => format!("{d}/{stage}"),
+        Some(d) => format!("{}/{stage}", shown_dir(d)),
         None => stage.to_string(),
+    }
+}
+
+/// `seed-1`; `trial-3` for `sweeps/<sweep>/trial-3`.
+fn shown_dir(d: &str) -> &str {
+    match d.strip_prefix("sweeps/") {
+        Some(rest) => rest.split_once('/').map_or(rest, |(_, r)| r),
+        None => d,
     }
 }
 
@@ -233,36 +337,53 @@ fn job_argv(
 ) -> anyhow::Result<Vec<String>> {
     let root = std::path::absolute(&opts.root)
         .map_err(|e| anyhow::anyhow!("{}: {e}", opts.root.display()))?;
-    let mut v = vec![
-        jo.binary.display().to_string(),
-        "job".into(),
-        jo.file.display().to_string(),
-        "--stage".into(),
-        stage.into(),
-        "--checkpoints".into(),
-        root.display().to_string(),
-    ];
-    if !jo.seeds.is_empty() {
-        v.push("--seeds".into());
-        v.push(
-            jo.seeds
-                .iter()
-                .map(|s| s.to_string())
-                .collect::<Vec<_>>()
-                .join(","),
-        );
-    }
-    if let Some(s) = jo.seed {
-        v.push("--seed".into());
-        v.push(s.to_string());
-    }
-    if opts.keep_going {
-        v.push("--keep-going".into());
-    }
-    if forced {
-        v.push("--force".into());
+    let mut v = vec![jo.binary.display().to_string()];
+    match &jo.command {
+        JobCommand::Stage { file, seeds, seed } => {
+            v.extend([
+                "job".into(),
+                file.display().to_string(),
+                "--stage".into(),
+                stage.into(),
+                "--checkpoints".into(),
+                root.display().to_string(),
+            ]);
+            if !seeds.is_empty() {
+                v.push("--seeds".into());
+                v.push(
+                    seeds
+                        .iter()
+                        .map(|s| s.to_string())
+                        .collect::<Vec<_>>()
+                        .join(","),
+                );
+            }
+            if let Some(s) = seed {
+                v.push("--seed".into());
+                v.push(s.to_string());
+            }
+            if opts.keep_going {
+                v.push("--keep-going".into());
+            }
+            if forced {
+                v.push("--force".into());
+            }
+        }
+        JobCommand::SweepTrial { file } => v.extend([
+            "sweep-trial".into(),
+            file.display().to_string(),
+            "--checkpoints".into(),
+            root.display().to_string(),
+        ]),
     }
     Ok(v)
+}
+
+fn cpus_of(cur: &Curriculum, stage: &str) -> usize {
+    match cur.stage(stage).map(|s| &s.kind) {
+        Some(StageKind::Train { train, .. }) => train.threads,
+        _ => 1,
+    }
 }
 
 /// Plan every target, submit what must run (skipping stage runs whose job is still
@@ -273,16 +394,63 @@ pub fn run_distributed(
     jo: &JobOptions,
     exec: &mut dyn Executor,
 ) -> anyhow::Result<Summary> {
+    let mut summary = submit(targets, opts, jo, exec)?;
+    if opts.dry_run {
+        return Ok(summary);
+    }
+    if summary.watched.is_empty() {
+        println!("every stage run is up to date or blocked; nothing to submit");
+    }
+    if !jo.wait && exec.detached() {
+        if !summary.watched.is_empty() {
+            let file = match &jo.command {
+                JobCommand::Stage { file, .. } | JobCommand::SweepTrial { file } => file,
+            };
+            println!(
+                "{} stage run(s) submitted, {} already queued or running; follow them with `curriculum status {}`",
+                summary.submitted,
+                summary.already_queued,
+                file.display()
+            );
+        }
+        return Ok(summary);
+    }
+    summary.waited = true;
+    let watched = summary.watched.clone();
+    let states = Follow::new().wait(exec, &watched, false)?;
+    for w in &watched {
+        let name = w.name();
+        match ended(&targets[w.target], w, &states, opts)? {
+            Ended::Done => summary.trained.push(name),
+            Ended::UntilNotMet => {
+                summary.trained.push(name.clone());
+                summary.until_not_met.push(name);
+            }
+            Ended::Failed(why) => summary.failed.push(why),
+        }
+    }
+    Ok(summary)
+}
+
+/// Plan every target and submit what must run, in dependency order: stage runs that
+/// are up to date are skipped, and so are those whose latest job (in the registry) is
+/// still queued or running; their children wait for that job. Returns at once.
+pub fn submit(
+    targets: &[Target],
+    opts: &RunOptions,
+    jo: &JobOptions,
+    exec: &mut dyn Executor,
+) -> anyhow::Result<Summary> {
     let first = targets.first().expect("at least one target").cur;
-    let jdir = jobs_dir(first, &opts.root);
-    let top = opts.root.join(&first.name);
+    let jdir = &jo.jobs_dir;
     let mut summary = Summary::default();
+    let in_scope = |stage: &str| jo.stage.as_deref().is_none_or(|s| s == stage);
     // Plans, per target (reads files only).
     let mut plans: Vec<Vec<Planned>> = Vec::new();
     for t in targets {
         let lock = Lock::load(&curriculum_dir(t.cur, &opts.root).join("curriculum.lock"))?;
         let p = plan(t.cur, &lock, opts)?;
-        for q in &p {
+        for q in p.iter().filter(|q| in_scope(&q.name)) {
             println!("  {:<24} {}", tag(&t.cur.seed_dir, &q.name), q.status);
             if matches!(q.status, Status::Blocked(_)) {
                 summary.blocked.push(tag(&t.cur.seed_dir, &q.name));
@@ -293,45 +461,63 @@ pub fn run_distributed(
     if opts.dry_run {
         return Ok(summary);
     }
-    std::fs::create_dir_all(&jdir).map_err(|e| {
+    std::fs::create_dir_all(jdir).map_err(|e| {
         bad_input(format!(
             "{}: cannot create the jobs folder: {e}",
             jdir.display()
         ))
     })?;
     // One submitter at a time (two would both see a stage run as not yet submitted).
-    let guard = RunGuard::acquire(&top)?;
-    let mut registry = Registry::load(&jdir)?;
+    let guard = RunGuard::acquire(jdir.parent().unwrap_or(jdir))?;
+    let mut registry = Registry::load(jdir)?;
     // Stage runs whose latest job is still queued or running (this executor's jobs).
-    let latest: Vec<(String, Option<String>, String, u32)> = registry
+    let latest: Vec<(String, Option<String>, String, u32, PathBuf)> = registry
         .latest()
         .into_iter()
         .filter(|(_, (r, _))| r.executor == exec.name())
-        .map(|((stage, sd), (r, t))| (stage, sd, r.id.clone(), t.index))
+        .map(|((stage, sd), (r, t))| (stage, sd, r.id.clone(), t.index, t.log.clone()))
         .collect();
-    let ids: BTreeSet<String> = latest.iter().map(|l| l.2.clone()).collect();
-    let states = if ids.is_empty() {
+    let tasks: Vec<(String, u32)> = latest.iter().map(|l| (l.2.clone(), l.3)).collect();
+    let states = if tasks.is_empty() {
         BTreeMap::new()
     } else {
-        exec.poll(&ids.into_iter().collect::<Vec<_>>())?
+        exec.poll(&tasks)?
     };
-    // (stage, seed_dir) -> (group id, index): a job that this stage run's children wait for.
-    let mut handle: BTreeMap<(String, Option<String>), (String, u32)> = BTreeMap::new();
-    for (stage, sd, id, index) in latest {
+    // (stage, seed_dir) -> the job that this stage run's children wait for.
+    let mut handle: Handles = jo.upstream.clone();
+    let mut logs: BTreeMap<(String, Option<String>), PathBuf> = BTreeMap::new();
+    for (stage, sd, id, index, log) in latest {
         if states
             .get(&(id.clone(), index))
             .is_some_and(TaskState::live)
         {
+            logs.insert((stage.clone(), sd.clone()), log);
             handle.insert((stage, sd), (id, index));
         }
     }
-    let mut watched: Vec<(String, Option<String>, String, u32, PathBuf)> = Vec::new();
-    let mut submitted_now: Vec<String> = Vec::new();
-    let order: Vec<String> = plans[0].iter().map(|p| p.name.clone()).collect();
+    let order: Vec<String> = match &jo.stage {
+        Some(s) => vec![s.clone()],
+        None => plans[0].iter().map(|p| p.name.clone()).collect(),
+    };
+    // With one stage selected, its dependencies are done or have a job to wait for.
+    if let Some(st) = &jo.stage {
+        for (ti, t) in targets.iter().enumerate() {
+            for p in plans[ti].iter().filter(|p| &p.name != st) {
+                let key = (p.name.clone(), t.cur.seed_dir.clone());
+                if matches!(p.status, Status::WouldRun(_)) && !handle.contains_key(&key) {
+                    anyhow::bail!(
+                        "{}: stage `{}` is neither up to date nor queued, so `{st}` cannot be submitted",
+                        tag(&t.cur.seed_dir, st),
+                        p.name
+                    );
+                }
+            }
+        }
+    }
     let result = (|| -> anyhow::Result<()> {
         for stage in &order {
             let s = first.stage(stage).expect("stage");
-            let mut tasks: Vec<(usize, &Planned)> = Vec::new();
+            let mut tasks: Vec<usize> = Vec::new();
             let mut forced = false;
             for (ti, t) in targets.iter().enumerate() {
                 let p = plans[ti]
@@ -354,25 +540,22 @@ pub fn run_distributed(
                         task_id(id, *index)
                     );
                     summary.already_queued += 1;
-                    watched.push((
-                        stage.clone(),
-                        t.cur.seed_dir.clone(),
-                        id.clone(),
-                        *index,
-                        registry
-                            .latest()
-                            .get(&key)
-                            .map(|(_, tr)| tr.log.clone())
-                            .unwrap_or_default(),
-                    ));
+                    summary.watched.push(Watched {
+                        target: ti,
+                        stage: stage.clone(),
+                        seed_dir: t.cur.seed_dir.clone(),
+                        id: id.clone(),
+                        index: *index,
+                        log: logs.get(&key).cloned().unwrap_or_default(),
+                    });
                     continue;
                 }
-                tasks.push((ti, p));
+                tasks.push(ti);
             }
             if tasks.is_empty() {
                 continue;
             }
-            // Dependencies: per task, the job of each parent's run for the same seed.
+            // Dependencies: per task, the job of each parent's run for the same target.
             let parent_jobs = |ti: usize, d: &String| {
                 handle
                     .get(&(d.clone(), targets[ti].cur.seed_dir.clone()))
@@ -381,7 +564,7 @@ pub fn run_distributed(
             let mut corr: Option<Vec<Dep>> = Some(Vec::new());
             for d in deps(s) {
                 let js: Vec<Option<(String, u32)>> =
-                    tasks.iter().map(|(ti, _)| parent_jobs(*ti, &d)).collect();
+                    tasks.iter().map(|&ti| parent_jobs(ti, &d)).collect();
                 if js.iter().all(Option::is_none) {
                     continue;
                 }
@@ -392,7 +575,7 @@ pub fn run_distributed(
                 let same_index = js
                     .iter()
                     .zip(&tasks)
-                    .all(|(j, (ti, _))| j.as_ref().is_some_and(|(_, i)| *i == targets[*ti].index));
+                    .all(|(j, &ti)| j.as_ref().is_some_and(|(_, i)| *i == targets[ti].index));
                 match (&mut corr, same_group && same_index) {
                     (Some(c), true) => {
                         let dep = Dep::Corr(js[0].as_ref().expect("some").0.clone());
@@ -403,37 +586,43 @@ pub fn run_distributed(
                     _ => corr = None,
                 }
             }
+            let cpus = |ti: usize| cpus_of(targets[ti].cur, stage);
+            let same_cpus = tasks.iter().all(|&ti| cpus(ti) == cpus(tasks[0]));
             // One array when each task waits for the same task index of its parents'
-            // arrays; otherwise one job per seed with explicit task dependencies.
+            // arrays; otherwise one array per set of tasks that wait for the same jobs
+            // (a sweep's trials of one seed all wait for that seed's ancestor jobs).
             let batches: Vec<(Vec<usize>, Vec<Dep>)> = match corr {
-                Some(c) => vec![(tasks.iter().map(|(ti, _)| *ti).collect(), c)],
-                None => tasks
-                    .iter()
-                    .map(|(ti, _)| {
-                        let ds = deps(s)
+                Some(c) if same_cpus => vec![(tasks.clone(), c)],
+                _ => {
+                    // ((dependencies, CPUs), the targets' positions)
+                    type Batch = ((Vec<Dep>, usize), Vec<usize>);
+                    let mut by: Vec<Batch> = Vec::new();
+                    for &ti in &tasks {
+                        let ds: Vec<Dep> = deps(s)
                             .iter()
-                            .filter_map(|d| parent_jobs(*ti, d))
+                            .filter_map(|d| parent_jobs(ti, d))
                             .map(|(id, i)| Dep::Task(id, i))
                             .collect();
-                        (vec![*ti], ds)
-                    })
-                    .collect(),
-            };
-            let cpus = match &s.kind {
-                StageKind::Train { train, .. } => train.threads,
-                StageKind::Graft(_) => 1,
+                        let key = (ds, cpus(ti));
+                        match by.iter_mut().find(|(k, _)| *k == key) {
+                            Some((_, v)) => v.push(ti),
+                            None => by.push((key, vec![ti])),
+                        }
+                    }
+                    by.into_iter().map(|((ds, _), tis)| (tis, ds)).collect()
+                }
             };
             for (tis, ds) in batches {
                 let group = Group {
                     stage: stage.clone(),
-                    name: format!("{}/{stage}", first.name),
+                    name: format!("{}/{stage}", jo.label),
                     indices: tis.iter().map(|&ti| targets[ti].index).collect(),
                     argv: job_argv(jo, opts, stage, forced)?,
-                    cpus,
-                    log_dir: std::path::absolute(&jdir)?,
+                    cpus: cpus(tis[0]),
+                    log_dir: std::path::absolute(jdir)?,
                 };
                 let sub = exec.submit(&group, &ds)?;
-                submitted_now.push(sub.id.clone());
+                summary.submitted_ids.push(sub.id.clone());
                 let mut rec = Record {
                     executor: exec.name().into(),
                     id: sub.id.clone(),
@@ -455,13 +644,14 @@ pub fn run_distributed(
                         (stage.clone(), t.cur.seed_dir.clone()),
                         (sub.id.clone(), t.index),
                     );
-                    watched.push((
-                        stage.clone(),
-                        t.cur.seed_dir.clone(),
-                        sub.id.clone(),
-                        t.index,
+                    summary.watched.push(Watched {
+                        target: ti,
+                        stage: stage.clone(),
+                        seed_dir: t.cur.seed_dir.clone(),
+                        id: sub.id.clone(),
+                        index: t.index,
                         log,
-                    ));
+                    });
                 }
                 let after = ds
                     .iter()
@@ -476,7 +666,7 @@ pub fn run_distributed(
                     sub.id,
                     tis.iter()
                         .map(|&ti| match &targets[ti].cur.seed_dir {
-                            Some(d) => format!("{}={d}", targets[ti].index),
+                            Some(d) => format!("{}={}", targets[ti].index, shown_dir(d)),
                             None => targets[ti].index.to_string(),
                         })
                         .collect::<Vec<_>>()
@@ -489,137 +679,144 @@ pub fn run_distributed(
                 );
                 summary.submitted += rec.tasks.len();
                 registry.groups.push(rec);
-                registry.save(&jdir)?;
+                registry.save(jdir)?;
             }
         }
         Ok(())
     })();
     if let Err(e) = result {
-        if !submitted_now.is_empty() {
-            let _ = exec.cancel(&submitted_now);
+        if !summary.submitted_ids.is_empty() {
+            let _ = exec.cancel(&summary.submitted_ids);
             return Err(e.context(format!(
                 "cancelled the job(s) this run had submitted: {}",
-                submitted_now.join(", ")
+                summary.submitted_ids.join(", ")
             )));
         }
         return Err(e);
     }
     drop(guard);
-    if watched.is_empty() {
-        println!("every stage run is up to date or blocked; nothing to submit");
-    }
-    if !jo.wait && exec.detached() {
-        if !watched.is_empty() {
-            println!(
-                "{} stage run(s) submitted, {} already queued or running; follow them with `curriculum status {}`",
-                summary.submitted,
-                summary.already_queued,
-                jo.file.display()
-            );
-        }
-        return Ok(summary);
-    }
-    summary.waited = true;
-    wait_for(exec, &watched)?;
-    // How each watched run ended: the lock says whether it trained; the executor says
-    // why it did not.
-    let states = exec.poll(
-        &watched
-            .iter()
-            .map(|w| w.2.clone())
-            .collect::<BTreeSet<_>>()
-            .into_iter()
-            .collect::<Vec<_>>(),
-    )?;
-    for (stage, sd, id, index, log) in &watched {
-        let t = targets
-            .iter()
-            .find(|t| &t.cur.seed_dir == sd)
-            .expect("target");
-        let lock = Lock::load(&curriculum_dir(t.cur, &opts.root).join("curriculum.lock"))?;
-        let p = plan(t.cur, &lock, opts)?;
-        let st = p
-            .iter()
-            .find(|q| &q.name == stage)
-            .map(|q| q.status.clone());
-        let name = tag(sd, stage);
-        match st {
-            Some(Status::UpToDate(Outcome::Done)) => summary.trained.push(name),
-            Some(Status::UpToDate(Outcome::UntilNotMet)) => {
-                summary.trained.push(name.clone());
-                summary.until_not_met.push(name);
-            }
-            _ => {
-                let state = states
-                    .get(&(id.clone(), *index))
-                    .cloned()
-                    .unwrap_or(TaskState::Unknown);
-                summary.failed.push(format!(
-                    "{name}: job {} {}; log {}",
-                    task_id(id, *index),
-                    state.describe(),
-                    log.display()
-                ));
-            }
-        }
-    }
+    summary.jobs = handle;
     Ok(summary)
 }
 
-/// Poll until every watched task has ended, printing each change of state.
-fn wait_for(
-    exec: &mut dyn Executor,
-    watched: &[(String, Option<String>, String, u32, PathBuf)],
-) -> anyhow::Result<()> {
-    let ids: Vec<String> = watched
-        .iter()
-        .map(|w| w.2.clone())
-        .collect::<BTreeSet<_>>()
-        .into_iter()
-        .collect();
-    let t0 = Instant::now();
-    let mut last: BTreeMap<(String, u32), TaskState> = BTreeMap::new();
-    let mut failures = 0;
-    loop {
-        // A controller that does not answer for a while is waited out, not taken for
-        // jobs that ended.
-        let states = match exec.poll(&ids) {
-            Ok(s) => {
-                failures = 0;
-                s
+/// How a watched stage run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Ended {
+    Done,
+    UntilNotMet,
+    /// `seed-1/b: job 13_1 failed (FAILED, exit 1:0); log ...`
+    Failed(String),
+}
+
+/// Once its job has ended: the lock says whether the stage run trained; the executor
+/// says why it did not.
+pub fn ended(
+    t: &Target,
+    w: &Watched,
+    states: &BTreeMap<(String, u32), TaskState>,
+    opts: &RunOptions,
+) -> anyhow::Result<Ended> {
+    let lock = Lock::load(&curriculum_dir(t.cur, &opts.root).join("curriculum.lock"))?;
+    let opts = RunOptions {
+        root: opts.root.clone(),
+        keep_going: opts.keep_going,
+        ..Default::default()
+    };
+    let p = plan(t.cur, &lock, &opts)?;
+    Ok(
+        match p.iter().find(|q| q.name == w.stage).map(|q| &q.status) {
+            Some(Status::UpToDate(Outcome::Done)) => Ended::Done,
+            Some(Status::UpToDate(Outcome::UntilNotMet)) => Ended::UntilNotMet,
+            _ => {
+                let state = states.get(&w.task()).cloned().unwrap_or(TaskState::Unknown);
+                Ended::Failed(format!(
+                    "{}: job {} {}; log {}",
+                    w.name(),
+                    w.job(),
+                    state.describe(),
+                    w.log.display()
+                ))
             }
-            Err(e) if failures < 20 => {
-                failures += 1;
-                eprintln!("  could not poll the jobs ({e:#}); trying again");
-                std::thread::sleep(Duration::from_secs(5));
-                continue;
-            }
-            Err(e) => return Err(e.context("polling the jobs failed 20 times in a row")),
-        };
-        let mut live = 0;
-        for (stage, sd, id, index, _) in watched {
-            let k = (id.clone(), *index);
-            let s = states.get(&k).cloned().unwrap_or(TaskState::Unknown);
-            if s.live() {
-                live += 1;
-            }
-            if last.get(&k) != Some(&s) {
-                println!(
-                    "  [{:>5.0} s] {:<24} job {} {}",
-                    t0.elapsed().as_secs_f64(),
-                    tag(sd, stage),
-                    task_id(id, *index),
-                    s.describe()
-                );
-                last.insert(k, s);
-            }
+        },
+    )
+}
+
+/// Follows jobs: polls, prints each change of state with the time since it started.
+pub struct Follow {
+    t0: Instant,
+    last: BTreeMap<(String, u32), TaskState>,
+}
+
+impl Default for Follow {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Follow {
+    pub fn new() -> Follow {
+        Follow {
+            t0: Instant::now(),
+            last: BTreeMap::new(),
         }
-        if live == 0 {
-            return Ok(());
+    }
+
+    /// Poll until no watched task is queued or running; with `any`, until one of them
+    /// is not (has ended). Returns the last states.
+    pub fn wait(
+        &mut self,
+        exec: &mut dyn Executor,
+        watched: &[Watched],
+        any: bool,
+    ) -> anyhow::Result<BTreeMap<(String, u32), TaskState>> {
+        let tasks: Vec<(String, u32)> = watched
+            .iter()
+            .map(Watched::task)
+            .collect::<BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        let mut failures = 0;
+        loop {
+            // A controller that does not answer for a while is waited out, not taken for
+            // jobs that ended.
+            let states = match exec.poll(&tasks) {
+                Ok(s) => {
+                    failures = 0;
+                    s
+                }
+                Err(e) if failures < 20 => {
+                    failures += 1;
+                    eprintln!("  could not poll the jobs ({e:#}); trying again");
+                    std::thread::sleep(Duration::from_secs(5));
+                    continue;
+                }
+                Err(e) => return Err(e.context("polling the jobs failed 20 times in a row")),
+            };
+            for w in watched {
+                let k = w.task();
+                let s = states.get(&k).cloned().unwrap_or(TaskState::Unknown);
+                if self.last.get(&k) != Some(&s) {
+                    println!(
+                        "  [{:>5.0} s] {:<24} job {} {}",
+                        self.t0.elapsed().as_secs_f64(),
+                        w.name(),
+                        w.job(),
+                        s.describe()
+                    );
+                    self.last.insert(k, s);
+                }
+            }
+            let live = tasks
+                .iter()
+                .filter(|k| states.get(*k).is_some_and(TaskState::live))
+                .count();
+            if live == 0 || (any && live < tasks.len()) {
+                return Ok(states);
+            }
+            // Every second at first, then less often (a cluster's controller is shared).
+            let secs = (1 + self.t0.elapsed().as_secs() / 60).min(15);
+            std::thread::sleep(Duration::from_secs(secs));
         }
-        // Every second at first, then less often (a cluster's controller is shared).
-        let secs = (1 + t0.elapsed().as_secs() / 60).min(15);
-        std::thread::sleep(Duration::from_secs(secs));
     }
 }
 
@@ -635,29 +832,30 @@ pub struct StatusRow {
 }
 
 /// `curriculum status`: every stage run's state from the lock files, with the job id and
-/// the executor's word for the latest job of each (Slurm's, through `slurm`).
+/// the executor's word for the latest job of each (Slurm's, through `slurm`), from the
+/// registry in `jobs_dir`. With `stage`, only that stage of each target (a sweep's
+/// trials).
 pub fn status(
     targets: &[Target],
     root: &Path,
+    jobs_dir: &Path,
+    stage: Option<&str>,
     slurm: Option<&mut dyn Executor>,
 ) -> anyhow::Result<(Vec<StatusRow>, Option<String>)> {
-    let first = targets.first().expect("a target").cur;
-    let registry = Registry::load(&jobs_dir(first, root))?;
+    let registry = Registry::load(jobs_dir)?;
     let latest = registry.latest();
     let mut note = None;
     let states: BTreeMap<(String, u32), TaskState> = match slurm {
         Some(ex) => {
-            let ids: Vec<String> = latest
+            let tasks: Vec<(String, u32)> = latest
                 .values()
                 .filter(|(r, _)| r.executor == ex.name())
-                .map(|(r, _)| r.id.clone())
-                .collect::<BTreeSet<_>>()
-                .into_iter()
+                .map(|(r, t)| (r.id.clone(), t.index))
                 .collect();
-            if ids.is_empty() {
+            if tasks.is_empty() {
                 BTreeMap::new()
             } else {
-                match ex.poll(&ids) {
+                match ex.poll(&tasks) {
                     Ok(s) => s,
                     Err(e) => {
                         note = Some(format!("could not ask Slurm: {e:#}"));
@@ -686,7 +884,10 @@ pub fn status(
             },
         )?;
         let active = super::runner::run_active(&cdir);
-        for p in planned {
+        for p in planned
+            .into_iter()
+            .filter(|p| stage.is_none_or(|s| s == p.name))
+        {
             let key = (p.name.clone(), t.cur.seed_dir.clone());
             let job = latest
                 .get(&key)
@@ -734,27 +935,26 @@ pub fn status(
     Ok((rows, note))
 }
 
-/// Stage runs of this curriculum whose Slurm jobs are queued or running (for a local
-/// `run`, which must not train them at the same time). Empty when Slurm cannot be asked.
-pub fn live_slurm_jobs(cur: &Curriculum, root: &Path) -> Vec<String> {
-    let Ok(registry) = Registry::load(&jobs_dir(cur, root)) else {
+/// Stage runs recorded in the registry in `jobs_dir` whose Slurm jobs are queued or
+/// running (for a local `run` or `sweep`, which must not train them at the same time).
+/// Empty when Slurm cannot be asked.
+pub fn live_slurm_jobs(jobs_dir: &Path) -> Vec<String> {
+    let Ok(registry) = Registry::load(jobs_dir) else {
         return Vec::new();
     };
     let latest = registry.latest();
-    let ids: Vec<String> = latest
+    let tasks: Vec<(String, u32)> = latest
         .values()
         .filter(|(r, _)| r.executor == "slurm")
-        .map(|(r, _)| r.id.clone())
-        .collect::<BTreeSet<_>>()
-        .into_iter()
+        .map(|(r, t)| (r.id.clone(), t.index))
         .collect();
-    if ids.is_empty() {
+    if tasks.is_empty() {
         return Vec::new();
     }
     let Ok(mut ex) = slurm::Slurm::new(Default::default()) else {
         return Vec::new();
     };
-    let Ok(states) = ex.poll(&ids) else {
+    let Ok(states) = ex.poll(&tasks) else {
         return Vec::new();
     };
     latest

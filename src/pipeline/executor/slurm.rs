@@ -1,11 +1,12 @@
 //! The Slurm executor: one `sbatch` job array per stage (a task per seed), dependencies
 //! `aftercorr` (task i after the parent's task i) or `afterok:ID_INDEX`, always with
 //! `--kill-on-invalid-dep=yes` so that a failed parent cancels its dependants instead
-//! of leaving them pending. States come from `squeue` / `scontrol`, and from `sacct`
-//! once a job has left the controller's memory.
+//! of leaving them pending. Queued and running tasks come from `squeue` (one call for
+//! every group); how the others ended from `scontrol show job`, and from `sacct` once a
+//! job has left the controller's memory.
 use super::{Dep, Executor, Group, Submitted, TaskState};
 use crate::commands::bad_input;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -156,6 +157,20 @@ fn state_of(state: &str, reason: &str, exit: &str) -> TaskState {
     }
 }
 
+/// `squeue -h -r -o %F|%K|%T|%r`: `12|3|RUNNING|None`, one line per task (`-r`).
+fn parse_squeue(text: &str, out: &mut BTreeMap<(String, u32), TaskState>) {
+    for line in text.lines() {
+        let f: Vec<&str> = line.trim().split('|').collect();
+        let [array, task, state, reason] = f[..] else {
+            continue;
+        };
+        let st = state_of(state, reason, "");
+        for i in expand_indices(task) {
+            out.insert((array.to_string(), i), st.clone());
+        }
+    }
+}
+
 /// `scontrol show job -o ID`: one line per task (pending tasks of an array share one).
 fn parse_scontrol(text: &str, out: &mut BTreeMap<(String, u32), TaskState>) {
     for line in text.lines() {
@@ -248,20 +263,53 @@ impl Executor for Slurm {
         Ok(Submitted { id, logs })
     }
 
-    fn poll(&mut self, ids: &[String]) -> anyhow::Result<BTreeMap<(String, u32), TaskState>> {
+    fn poll(
+        &mut self,
+        tasks: &[(String, u32)],
+    ) -> anyhow::Result<BTreeMap<(String, u32), TaskState>> {
+        let ids: BTreeSet<&String> = tasks.iter().map(|(id, _)| id).collect();
         let mut out = BTreeMap::new();
-        for id in ids {
+        if ids.is_empty() {
+            return Ok(out);
+        }
+        // Queued and running tasks: one squeue for every group (one line per task).
+        let list = ids.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(",");
+        let (ok, stdout, stderr) = tool(
+            "squeue",
+            &[
+                "-h".into(),
+                "-r".into(),
+                "-j".into(),
+                list,
+                "-o".into(),
+                "%F|%K|%T|%r".into(),
+            ],
+        )?;
+        if ok {
+            parse_squeue(&stdout, &mut out);
+        } else if !stderr.contains("Invalid job id") {
+            // The controller did not answer (busy, restarting): not "the jobs are gone".
+            anyhow::bail!("squeue: {}", stderr.trim());
+        }
+        // The tasks squeue does not list have ended: how, from scontrol while the
+        // controller remembers the job, then from the accounting (sacct).
+        let ended: BTreeSet<&String> = tasks
+            .iter()
+            .filter(|t| !out.contains_key(*t))
+            .map(|(id, _)| id)
+            .collect();
+        for id in ended {
+            let mut found = BTreeMap::new();
             let (ok, stdout, stderr) = tool(
                 "scontrol",
                 &["show".into(), "job".into(), "-o".into(), id.clone()],
             )?;
             if ok {
-                parse_scontrol(&stdout, &mut out);
+                parse_scontrol(&stdout, &mut found);
             } else if !stderr.contains("Invalid job id") {
-                // The controller did not answer (busy, restarting): not "the job is gone".
                 anyhow::bail!("scontrol show job {id}: {}", stderr.trim());
             }
-            if !out.keys().any(|(a, _)| a == id) {
+            if !found.keys().any(|(a, _)| a == id) {
                 // Gone from the controller's memory (MinJobAge): ask the accounting.
                 let args: Vec<String> = ["-n", "-P", "-X", "-o", "JobID,State,ExitCode", "-j"]
                     .iter()
@@ -269,8 +317,13 @@ impl Executor for Slurm {
                     .chain([id.clone()])
                     .collect();
                 if let Ok((true, stdout, _)) = tool("sacct", &args) {
-                    parse_sacct(&stdout, &mut out);
+                    parse_sacct(&stdout, &mut found);
                 }
+            }
+            // squeue's word stands for the tasks it listed (a task may have started or
+            // ended between the two calls; the next poll sees it).
+            for (k, v) in found {
+                out.entry(k).or_insert(v);
             }
         }
         Ok(out)
@@ -319,6 +372,23 @@ mod tests {
             assert_eq!(m[&("10".into(), i)], TaskState::Queued);
         }
         assert!(!m.contains_key(&("10".into(), 3)));
+    }
+
+    #[test]
+    fn squeue_lines_become_task_states() {
+        let mut m = BTreeMap::new();
+        parse_squeue(
+            "4|0|PENDING|JobHeldUser\n4|1|RUNNING|None\n5|2|COMPLETING|None\n6|N/A|PENDING|Priority\n",
+            &mut m,
+        );
+        assert_eq!(m[&("4".into(), 0)], TaskState::Queued);
+        assert_eq!(m[&("4".into(), 1)], TaskState::Running);
+        assert_eq!(m[&("5".into(), 2)], TaskState::Running);
+        assert_eq!(
+            m.len(),
+            3,
+            "a line without a task index is not an array task"
+        );
     }
 
     #[test]
