@@ -52,9 +52,18 @@ fn errors_name_the_key() {
     check("replay: {beta0: 2}", "agent.replay.beta0:");
     check("replay: {eps: 0}", "agent.replay.eps:");
     check("grad_clip: -1", "agent.grad_clip:");
-    check("target_tau: 0", "agent.target_tau: must be in (0, 1] (got 0)");
-    check("target_tau: 1.5", "agent.target_tau: must be in (0, 1] (got 1.5)");
-    check("target_tau: .nan", "agent.target_tau: must be in (0, 1] (got NaN)");
+    check(
+        "target_tau: 0",
+        "agent.target_tau: must be in (0, 1] (got 0)",
+    );
+    check(
+        "target_tau: 1.5",
+        "agent.target_tau: must be in (0, 1] (got 1.5)",
+    );
+    check(
+        "target_tau: .nan",
+        "agent.target_tau: must be in (0, 1] (got NaN)",
+    );
     check(
         "epsilon: {decay: exponential, end: 0}",
         "agent.epsilon.end: exponential decay needs end > 0",

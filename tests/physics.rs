@@ -272,7 +272,10 @@ fn rocking_a_round_object_pays_under_the_step_rule_and_hardly_under_the_record_r
                     o("A_arm_z:+")
                 };
                 let r = e.step(&[a], &mut obs).unwrap();
-                assert!(!r.done(), "{shape:?} {rising:?}: rocking ended the episode: {r:?}");
+                assert!(
+                    !r.done(),
+                    "{shape:?} {rising:?}: rocking ended the episode: {r:?}"
+                );
                 n += (t >= 21 && r.reward > 0.0) as usize;
             }
             assert!(e.object_pos()[2] < 0.06, "{shape:?} was lifted, not rocked");
@@ -289,8 +292,14 @@ fn rocking_a_round_object_pays_under_the_step_rule_and_hardly_under_the_record_r
             descend_close_lift_rewarded(&mut e, MPL_DESCEND_FROM_E8, &close, 30)
         };
         let ((a, ra), (b, rb)) = (lift(Rising::Step), lift(Rising::Record));
-        assert!(a.success && b.success, "{shape:?}: the scripted lift succeeds under both");
-        assert!((ra - rb).abs() < 2.5, "{shape:?}: lift rewards {ra} vs {rb}");
+        assert!(
+            a.success && b.success,
+            "{shape:?}: the scripted lift succeeds under both"
+        );
+        assert!(
+            (ra - rb).abs() < 2.5,
+            "{shape:?}: lift rewards {ra} vs {rb}"
+        );
     }
 }
 

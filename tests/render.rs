@@ -190,7 +190,11 @@ fn mp4_has_the_frames_size_and_rate_asked_for_or_a_clear_error_without_ffmpeg() 
         .output()
         .unwrap();
     let info = String::from_utf8_lossy(&probe.stdout).to_string();
-    assert!(probe.status.success(), "{info}{}", String::from_utf8_lossy(&probe.stderr));
+    assert!(
+        probe.status.success(),
+        "{info}{}",
+        String::from_utf8_lossy(&probe.stderr)
+    );
     for want in [
         "codec_type=video",
         "width=160",

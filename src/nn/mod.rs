@@ -628,7 +628,9 @@ mod tests {
             }
         }
         // The tensors follow the host copies: the forward pass sees the blended net.
-        let want = Mlp::from_params(a.layer_params()).unwrap().forward(&[0.3, -0.7], 1);
+        let want = Mlp::from_params(a.layer_params())
+            .unwrap()
+            .forward(&[0.3, -0.7], 1);
         assert_eq!(a.forward(&[0.3, -0.7], 1), want);
         a.blend_from(&b, 1.0);
         assert_eq!(a.forward(&[0.3, -0.7], 1), b.forward(&[0.3, -0.7], 1));
