@@ -53,6 +53,10 @@ fn errors_name_the_key() {
     check("replay: {eps: 0}", "agent.replay.eps:");
     check("grad_clip: -1", "agent.grad_clip:");
     check(
+        "advantage_learning: 1",
+        "agent.advantage_learning: must be in [0, 1) (got 1)",
+    );
+    check(
         "target_tau: 0",
         "agent.target_tau: must be in (0, 1] (got 0)",
     );

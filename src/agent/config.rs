@@ -174,6 +174,12 @@ pub struct AgentConfig {
     pub target_tau: Option<f64>,
     /// No learning before this many env steps.
     pub learning_starts: u64,
+    /// Advantage learning (Bellemare et al. 2016, "Increasing the action gap"): the target
+    /// of Q(s, a) becomes `y - alpha * (max_b Q_tg(s, b) - Q_tg(s, a))` (per actuator in
+    /// simultaneous mode). Suboptimal actions are pushed further below the best, so small
+    /// errors in the estimates flip the greedy action less often. 0.9 is the paper's value.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub advantage_learning: Option<f64>,
     pub epsilon: EpsilonConfig,
     pub mode: ActionMode,
     pub loss: Loss,
@@ -198,6 +204,7 @@ impl Default for AgentConfig {
             target_update: 1000,
             target_tau: None,
             learning_starts: 1000,
+            advantage_learning: None,
             epsilon: EpsilonConfig::default(),
             mode: ActionMode::Single,
             loss: Loss::Mse,
@@ -430,6 +437,14 @@ impl AgentConfig {
         }
         if self.target_update == 0 {
             return Err(err(format!("{p}.target_update"), "must be >= 1 (got 0)"));
+        }
+        if let Some(a) = self.advantage_learning {
+            if !(0.0..1.0).contains(&a) {
+                return Err(err(
+                    format!("{p}.advantage_learning"),
+                    format!("must be in [0, 1) (got {a})"),
+                ));
+            }
         }
         if let Some(t) = self.target_tau {
             if !(t > 0.0 && t <= 1.0) {

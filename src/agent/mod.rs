@@ -114,6 +114,34 @@ pub fn ddqn_targets(
     y
 }
 
+/// Advantage learning: `y[i, s] -= alpha * (max over the slot's outputs of q_tg[i] -
+/// q_tg[i, a])` for the action `a` taken in slot `s` (one slot in single mode: every
+/// output; one per actuator in simultaneous mode, over that actuator's ops).
+pub fn advantage_learning_targets(
+    layout: &Layout,
+    mode: ActionMode,
+    alpha: f32,
+    actions: &[usize],
+    q_tg: &[f32],
+    y: &mut [f32],
+) {
+    let n_out = layout.n_outputs();
+    let slots = match mode {
+        ActionMode::Single => 1,
+        ActionMode::Simultaneous => layout.n_actuators(),
+    };
+    for (k, yk) in y.iter_mut().enumerate() {
+        let (i, s) = (k / slots, k % slots);
+        let q = &q_tg[i * n_out..(i + 1) * n_out];
+        let range = match mode {
+            ActionMode::Single => 0..n_out,
+            ActionMode::Simultaneous => layout.group(s),
+        };
+        let best = q[range].iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+        *yk -= alpha * (best - q[actions[k]]);
+    }
+}
+
 /// The DDQN agent.
 #[derive(Debug, Clone)]
 pub struct Agent {
@@ -353,10 +381,16 @@ impl Agent {
         // Q_on(s') comes out of the same forward pass as Q_on(s) (one 2B-row matmul per
         // layer is faster than two B-row ones).
         let q_next_tg = self.target.forward(&b.next_obs, bsz);
+        // Advantage learning needs the target net's values at s as well.
+        let al = self
+            .cfg
+            .advantage_learning
+            .filter(|&a| a > 0.0)
+            .map(|a| (a as f32, self.target.forward(&b.obs, bsz)));
         let (loss, _, mut grads) =
             self.online
                 .loss_grads_with(&b.obs, bsz, &b.next_obs, |q, q_next_on| {
-                    let y = ddqn_targets(
+                    let mut y = ddqn_targets(
                         layout,
                         mode,
                         gamma,
@@ -366,6 +400,9 @@ impl Agent {
                         &q_next_tg,
                     );
                     let slots = y.len() / bsz;
+                    if let Some((alpha, q_tg)) = &al {
+                        advantage_learning_targets(layout, mode, *alpha, &b.actions, q_tg, &mut y);
+                    }
                     let mut g = vec![0f32; q.len()];
                     let mut total = 0.0;
                     let scale = 1.0 / (bsz * slots) as f32;
@@ -453,6 +490,28 @@ mod tests {
         assert_eq!(y, vec![11.0, 16.0, -2.0, -2.0]);
         // NOT the max of the target net (that would be plain DQN: 1 + 0.5·40)
         assert_ne!(y[1], 21.0);
+    }
+
+    #[test]
+    fn advantage_learning_golden() {
+        // Two groups of two ops (outputs 0,1 | 2,3); Q_tg(s) per row.
+        let l = layout();
+        let q_tg = [1.0, 4.0, 6.0, 2.0, /* row 1 */ 0.0, -1.0, 3.0, 3.0];
+        // Single mode: one slot per row, the gap to the row's max over all outputs.
+        let mut y = vec![10.0, 10.0];
+        advantage_learning_targets(&l, ActionMode::Single, 0.5, &[0, 3], &q_tg, &mut y);
+        assert_eq!(y, vec![10.0 - 0.5 * (6.0 - 1.0), 10.0 - 0.5 * (3.0 - 3.0)]);
+        // Simultaneous: per actuator, the gap inside its own group; the best op is unchanged.
+        let mut y = vec![10.0; 4];
+        advantage_learning_targets(
+            &l,
+            ActionMode::Simultaneous,
+            0.5,
+            &[0, 2, 1, 3],
+            &q_tg,
+            &mut y,
+        );
+        assert_eq!(y, vec![10.0 - 0.5 * 3.0, 10.0, 10.0 - 0.5 * 1.0, 10.0]);
     }
 
     #[test]
