@@ -20,7 +20,7 @@
 //!   trials whose job is still queued or running.
 use super::output::{self, TrialResult};
 use super::run::{self, Proposal, Proposals};
-use super::sampler::{self, History, Method};
+use super::sampler::{self, Method};
 use super::spec::Sweep;
 use crate::commands::{bad_input, Exit};
 use crate::pipeline::executor::{
@@ -230,28 +230,24 @@ pub fn run(sw: &Sweep, o: &DistOptions, exec: &mut dyn Executor) -> anyhow::Resu
                 if sw.method == Method::Bayes && k >= sw.initial && in_flight.len() >= o.jobs {
                     break;
                 }
-                let history = History {
-                    done: done
-                        .iter()
-                        .map(|(t, y)| (props.trials[*t].point.clone(), sw.objective.to_loss(*y)))
-                        .collect(),
-                    running: in_flight,
-                    tried: props.trials.iter().map(|p| p.point.clone()).collect(),
-                };
-                let Some(point) = sampler.propose(k, &history) else {
-                    exhausted = true;
-                    let why = match sampler.note() {
-                        n if n.is_empty() => "nothing is left to propose".to_string(),
-                        n => n,
-                    };
-                    println!("no trial-{k}: {why}; the sweep ends after {k} trials");
-                    break;
-                };
-                let p = Proposal {
-                    trial: k,
-                    values: sw.space.decode(&point),
-                    point,
-                    how: sampler.note(),
+                let done_points = done
+                    .iter()
+                    .map(|(t, y)| (props.trials[*t].point.clone(), sw.objective.to_loss(*y)))
+                    .collect();
+                let p = match run::propose_trial(
+                    sampler.as_mut(),
+                    sw,
+                    &props,
+                    k,
+                    done_points,
+                    in_flight,
+                ) {
+                    Ok(p) => p,
+                    Err(why) => {
+                        exhausted = true;
+                        println!("{why}");
+                        break;
+                    }
                 };
                 println!(
                     "trial-{k}: {}{}",

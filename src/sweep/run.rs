@@ -195,6 +195,41 @@ fn run_trial(
     Ok((trained, false))
 }
 
+/// Trial `k`'s proposal, given the finished trials (point, loss) and the running ones'
+/// points (every recorded proposal counts as tried); `Err(message)` once the sampler has
+/// nothing left to propose.
+pub fn propose_trial(
+    sampler: &mut dyn sampler::Sampler,
+    sw: &Sweep,
+    props: &Proposals,
+    k: usize,
+    done: Vec<(Vec<f64>, f64)>,
+    running: Vec<Vec<f64>>,
+) -> Result<Proposal, String> {
+    let history = History {
+        done,
+        running,
+        tried: props.trials.iter().map(|p| p.point.clone()).collect(),
+    };
+    match sampler.propose(k, &history) {
+        Some(point) => Ok(Proposal {
+            trial: k,
+            values: sw.space.decode(&point),
+            point,
+            how: sampler.note(),
+        }),
+        None => {
+            let why = match sampler.note() {
+                n if n.is_empty() => "nothing is left to propose".to_string(),
+                n => n,
+            };
+            Err(format!(
+                "no trial-{k}: {why}; the sweep ends after {k} trials"
+            ))
+        }
+    }
+}
+
 /// One seed of one trial: link the shared ancestors into the trial's folder, then the
 /// runner on the trial's curriculum. The local driver calls it in a thread, a
 /// `sweep-trial` job (`sweep --executor slurm`) on a node: one code path for training.
@@ -352,35 +387,27 @@ pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
                 let p = match props.trials.get(k) {
                     Some(p) => p.clone(),
                     None => {
-                        let history = History {
-                            done: done
-                                .iter()
-                                .filter_map(|(k, y)| {
-                                    Some((
-                                        props.trials[*k].point.clone(),
-                                        sw.objective.to_loss((*y)?),
-                                    ))
-                                })
-                                .collect(),
-                            running: running.values().cloned().collect(),
-                            tried: props.trials.iter().map(|p| p.point.clone()).collect(),
-                        };
-                        let Some(point) = sampler.propose(k, &history) else {
-                            exhausted = true;
-                            let why = match sampler.note() {
-                                n if n.is_empty() => "nothing is left to propose".to_string(),
-                                n => n,
-                            };
-                            say(&format!(
-                                "no trial-{k}: {why}; the sweep ends after {k} trials"
-                            ));
-                            break;
-                        };
-                        let p = Proposal {
-                            trial: k,
-                            values: sw.space.decode(&point),
-                            point,
-                            how: sampler.note(),
+                        let done_points = done
+                            .iter()
+                            .filter_map(|(k, y)| {
+                                Some((props.trials[*k].point.clone(), sw.objective.to_loss((*y)?)))
+                            })
+                            .collect();
+                        let running = running.values().cloned().collect();
+                        let p = match propose_trial(
+                            sampler.as_mut(),
+                            sw,
+                            &props,
+                            k,
+                            done_points,
+                            running,
+                        ) {
+                            Ok(p) => p,
+                            Err(why) => {
+                                exhausted = true;
+                                say(&why);
+                                break;
+                            }
                         };
                         props.trials.push(p.clone());
                         if let Err(e) = props.save(sw, &opts.root) {
