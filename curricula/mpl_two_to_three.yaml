@@ -13,6 +13,11 @@
 # in simultaneous mode the new finger closes whenever the index closes and the grafted
 # net already lifts with three fingertips on the cube; in single mode the argmax always
 # prefers the index's copy and the middle finger never moves (docs/results.md, E14).
+# Learning settings (session 5, docs/results.md): the +0.1 for "rising" only counts a new
+# record height (`rising: record`; the study's step rule pays a hand that rocks a round
+# object on every up-tick), Polyak-averaged targets (target_tau 0.005), lr 5e-5 and batch
+# 128. With them E10 reached 100% greedy on every shape on seed 1; with session 4's
+# settings (hard target copies, lr 1e-4, batch 64, the step rule) it never passed 64.7%.
 name: mpl_two_to_three
 hand: mpl
 seed: 1
@@ -20,16 +25,16 @@ defaults:
   agent:
     mode: simultaneous
     hidden: [256, 256]
-    lr: 0.0001
+    lr: 0.00005
     loss: huber
     grad_clip: 10
-    batch: 64
+    batch: 128
     replay: {kind: prioritized, capacity: 300000, alpha: 0.6, beta0: 0.5}
     replay_period: 4
-    target_update: 1000
+    target_tau: 0.005
     learning_starts: 2000
     epsilon: {start: 1.0, end: 0.02, decay: linear, over_episodes: 800}
-  task: {object: cube, start_height: 0.17, goal_height: 0.25, steps: 500}
+  task: {object: cube, start_height: 0.17, goal_height: 0.25, steps: 500, rising: record}
 stages:
   e8_two_finger:
     fingers: [thumb, index]
