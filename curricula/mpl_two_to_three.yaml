@@ -58,14 +58,17 @@ stages:
     fingers: [thumb, index, middle]
     task: {reward: all_distal_touch}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
-    train: {episodes: 1500, eval: {every: 50, episodes: 20}, until: {greedy_success: 0.95}, checkpoint_every: 50}
+    # Evaluated with the cube moved up to 5 mm, as E8: the task has no randomness.
+    train: {episodes: 1500, eval: {every: 50, episodes: 20, placement_radius: 0.005}, until: {greedy_success: 0.9}, checkpoint_every: 50}
   e15_three_finger_shaking:
     from: e14_three_finger
     task: {reward: all_distal_touch, shaking: {amplitude: 0.15, period: 5, above: 0.1, hold_steps: 50}}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
-    train: {episodes: 800, eval: {every: 50, episodes: 20}, until: {greedy_success: 0.9}, checkpoint_every: 50}
+    # Measured, not gated (issue 10: E15 is a comparison): a fixed budget, no `until`.
+    train: {episodes: 300, eval: {every: 50, episodes: 20}, checkpoint_every: 50}
   e15_two_finger_shaking:
     from: e10_shapes
     task: {object: cube, shaking: {amplitude: 0.15, period: 5, above: 0.1, hold_steps: 50}}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
-    train: {episodes: 800, eval: {every: 50, episodes: 20}, until: {greedy_success: 0.9}, checkpoint_every: 50}
+    # Measured, not gated (issue 10: E15 is a comparison): a fixed budget, no `until`.
+    train: {episodes: 300, eval: {every: 50, episodes: 20}, checkpoint_every: 50}
