@@ -45,7 +45,8 @@ stages:
     from: e8_two_finger
     task: {start_height: [0.1, 0.3]}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
-    train: {episodes: 2000, eval: {every: 50, episodes: 40}, until: {greedy_success: 0.95}, checkpoint_every: 50}
+    # The issue's target, 90% (95% here until session 5; seed 2 peaked at 90% and never made it).
+    train: {episodes: 2000, eval: {every: 50, episodes: 40}, until: {greedy_success: 0.9}, checkpoint_every: 50}
   e10_shapes:
     from: e9_random_height
     task: {start_height: [0.1, 0.3], object: [cube, sphere, ellipsoid, cuboid]}
