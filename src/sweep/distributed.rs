@@ -103,18 +103,7 @@ fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
 pub fn run(sw: &Sweep, o: &DistOptions, exec: &mut dyn Executor) -> anyhow::Result<DistReport> {
     let dir = sw.dir(&o.root);
     let nseeds = sw.seed_list().len();
-    println!(
-        "sweep {} ({}): {} search, {} trials x {} seed(s) of stage `{}` in {}, objective: {}, executor {}",
-        sw.name,
-        sw.file.display(),
-        sw.method.name(),
-        sw.trials,
-        nseeds,
-        sw.stage,
-        sw.base_path.display(),
-        sw.objective.describe(),
-        exec.name()
-    );
+    println!("{}, executor {}", sw.summary(), exec.name());
     println!("  trials in {}/trial-<k>/", dir.display());
     let ropts = RunOptions {
         root: o.root.clone(),

@@ -285,17 +285,7 @@ pub fn list_trials(sw: &Sweep, props: &Proposals) -> anyhow::Result<()> {
 /// and sweep.svg after every trial.
 pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
     let dir = sw.dir(&opts.root);
-    println!(
-        "sweep {} ({}): {} search, {} trials x {} seed(s) of stage `{}` in {}, objective: {}",
-        sw.name,
-        sw.file.display(),
-        sw.method.name(),
-        sw.trials,
-        sw.seed_list().len(),
-        sw.stage,
-        sw.base_path.display(),
-        sw.objective.describe()
-    );
+    println!("{}", sw.summary());
     println!("  trials in {}/trial-<k>/", dir.display());
     runner::install_interrupt_handler();
     // The shared ancestors first.

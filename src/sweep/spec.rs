@@ -209,6 +209,21 @@ fn set_path(
 }
 
 impl Sweep {
+    /// The sweep's one-line summary, printed when it starts.
+    pub fn summary(&self) -> String {
+        format!(
+            "sweep {} ({}): {} search, {} trials x {} seed(s) of stage `{}` in {}, objective: {}",
+            self.name,
+            self.file.display(),
+            self.method.name(),
+            self.trials,
+            self.seed_list().len(),
+            self.stage,
+            self.base_path.display(),
+            self.objective.describe()
+        )
+    }
+
     /// Read and validate a sweep file: its base curriculum, the tuned stage, every
     /// parameter (each end or listed value tried in a derived curriculum), the budget
     /// and the objective. Nothing is written.
