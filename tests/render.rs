@@ -30,6 +30,26 @@ fn ckpt() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(CKPT)
 }
 
+/// The shipped checkpoint's first 10 steps, every 2nd rendered (6 frames) at 160x120, to
+/// `out`, with `extra` arguments.
+fn render_short(out: &Path, extra: &[&str]) -> (Option<i32>, String) {
+    let (ck, out) = (ckpt(), out.to_str().unwrap().to_string());
+    let mut args = vec![
+        "render",
+        ck.to_str().unwrap(),
+        "--out",
+        &out,
+        "--steps",
+        "10",
+        "--every",
+        "2",
+        "--size",
+        "160x120",
+    ];
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
 /// The object's colour in models/mpl_hand.xml is rgba 0.2 0.5 0.9: lit or shaded, blue
 /// clearly dominates red, and green sits between them.
 fn object_coloured(p: [u8; 3]) -> bool {
@@ -114,20 +134,7 @@ fn gif_of_a_short_episode_has_the_expected_frames() {
     let out = dir.path().join("ep.gif");
     // 10 steps, every 2nd rendered: steps 0, 2, 4, 6, 8, 10 = 6 frames (the untrained-on-
     // this-hand policy does not lift the cube within 10 steps).
-    let (code, text) = run(&[
-        "render",
-        ckpt().to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--steps",
-        "10",
-        "--every",
-        "2",
-        "--size",
-        "160x120",
-        "--camera",
-        "side",
-    ]);
+    let (code, text) = render_short(&out, &["--camera", "side"]);
     assert_eq!(code, Some(0), "{text}");
     assert!(text.contains("6 frames"), "{text}");
     let mut opts = gif::DecodeOptions::new();
@@ -152,20 +159,7 @@ fn mp4_has_the_frames_size_and_rate_asked_for_or_a_clear_error_without_ffmpeg() 
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("ep.mp4");
     let have_ffmpeg = Command::new("ffmpeg").arg("-version").output().is_ok();
-    let (code, text) = run(&[
-        "render",
-        ckpt().to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--steps",
-        "10",
-        "--every",
-        "2",
-        "--size",
-        "160x120",
-        "--fps",
-        "12",
-    ]);
+    let (code, text) = render_short(&out, &["--fps", "12"]);
     if !have_ffmpeg {
         eprintln!("ffmpeg is not installed: checking the refusal only (apt-get install -y ffmpeg)");
         assert_eq!(code, Some(2), "{text}");

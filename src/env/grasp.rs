@@ -50,7 +50,7 @@ pub struct GraspEnv {
     obs_arm_z: Option<usize>,
     obs_touch: Vec<usize>,
     /// Per input `(offset, factor)`: the observation is `(raw - offset) * factor`
-    /// (`task.scale_inputs`; identity otherwise).
+    /// (`task.scale_inputs`; empty otherwise, and the inputs stay raw).
     obs_affine: Vec<(f32, f32)>,
     distal: Vec<usize>,
     controlled: Vec<Controlled>,
@@ -68,7 +68,8 @@ pub struct GraspEnv {
     objects: Vec<ObjectChoice>,
     current: Option<usize>,
     prev_obj_z: f64,
-    /// The object's highest centre height this episode (for `rising: record`).
+    /// The object's record centre height this episode (for `rising: record`; moved by
+    /// `reward`).
     max_obj_z: f64,
     /// Fraction of distal sensors touching after the last step (for `touch_shaping`).
     prev_touch: f64,
@@ -150,7 +151,7 @@ impl GraspEnv {
             }
         }
         if !task.scale_inputs {
-            obs_affine.iter_mut().for_each(|a| *a = (0.0, 1.0));
+            obs_affine.clear(); // raw inputs: write_obs applies nothing
         }
         let joint_step = task.joint_step.unwrap_or(spec.joint_step);
         let arm_step = task.arm_step.unwrap_or(spec.arm_step);
@@ -368,9 +369,15 @@ impl GraspEnv {
     /// Reward, terminated, success for the step that just happened.
     fn reward(&mut self, z: f64) -> (f32, bool, bool) {
         let goal = self.task.goal_height;
+        // Only a rise that pays moves the record, so creeping up by less than RECORD_EPS a
+        // step never pays.
+        let record = z > self.max_obj_z + RECORD_EPS;
+        if record {
+            self.max_obj_z = z;
+        }
         let rising = match self.task.rising {
             Rising::Step => z > self.prev_obj_z + RISE_EPS,
-            Rising::Record => z > self.max_obj_z + RECORD_EPS,
+            Rising::Record => record,
         };
         let touch_ok = self.task.reward != RewardKind::AllDistalTouch || self.all_distal_touch();
         if let Some(sh) = self.task.shaking.clone() {
@@ -504,11 +511,6 @@ impl Env for GraspEnv {
             self.prev_touch = now;
         }
         self.prev_obj_z = z;
-        // Only a rise that pays moves the record, so creeping up by less than RECORD_EPS a
-        // step never pays.
-        if z > self.max_obj_z + RECORD_EPS {
-            self.max_obj_z = z;
-        }
         self.write_obs(obs);
         let truncated = !terminated && (unstable || self.t >= self.task.steps);
         Ok(StepOutcome {

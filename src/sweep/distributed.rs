@@ -238,15 +238,7 @@ pub fn run(sw: &Sweep, o: &DistOptions, exec: &mut dyn Executor) -> anyhow::Resu
                         break;
                     }
                 };
-                println!(
-                    "trial-{k}: {}{}",
-                    output::show_params(sw, &p.values),
-                    if p.how.is_empty() {
-                        String::new()
-                    } else {
-                        format!("  ({})", p.how)
-                    }
-                );
+                println!("{}", p.line(sw));
                 props.trials.push(p);
                 // Recorded before it is submitted: a rerun replays it.
                 props.save(sw, &o.root)?;

@@ -40,6 +40,22 @@ pub struct Proposal {
     pub how: String,
 }
 
+impl Proposal {
+    /// `trial-k: params  (how it was proposed)`, as the drivers print it.
+    pub fn line(&self, sw: &Sweep) -> String {
+        let how = if self.how.is_empty() {
+            String::new()
+        } else {
+            format!("  ({})", self.how)
+        };
+        format!(
+            "trial-{}: {}{how}",
+            self.trial,
+            output::show_params(sw, &self.values)
+        )
+    }
+}
+
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Proposals {
     /// `Sweep::proposal_hash` when they were made.
@@ -409,15 +425,7 @@ pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
                 };
                 next += 1;
                 running.insert(k, p.point.clone());
-                say(&format!(
-                    "trial-{k}: {}{}",
-                    output::show_params(sw, &p.values),
-                    if p.how.is_empty() {
-                        String::new()
-                    } else {
-                        format!("  ({})", p.how)
-                    }
-                ));
+                say(&p.line(sw));
                 let tx = tx.clone();
                 let multi = &multi;
                 scope.spawn(move || {
