@@ -51,7 +51,10 @@ stages:
     from: e9_random_height
     task: {start_height: [0.1, 0.3], object: [cube, sphere, ellipsoid, cuboid]}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
-    train: {episodes: 2000, eval: {every: 50, episodes: 60, per_object: true}, until: {greedy_success: 0.9}, checkpoint_every: 50}
+    # Scored by the worst shape, 20 episodes each (the objects are taken in turn): 18/20
+    # on every shape is the target. No seed has yet recovered after a collapse past
+    # episode 800 (docs/results.md), hence 1500 episodes.
+    train: {episodes: 1500, eval: {every: 50, episodes: 80, per_object: true}, until: {greedy_success: 0.9}, checkpoint_every: 50}
   e13_add_middle:
     graft: {from: e10_shapes, add: [middle_finger], init: copy}
   e14_three_finger:

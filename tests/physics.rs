@@ -355,6 +355,46 @@ fn object_shapes_change_per_episode_without_reloading() {
 }
 
 #[test]
+fn objects_taken_in_turn_cover_every_shape_equally_and_reseeding_goes_back_to_random() {
+    let task = Task {
+        object: ObjectChoice::Many(Shape::ALL.iter().map(|s| ObjectSpec::Shape(*s)).collect()),
+        ..Task::default()
+    };
+    let n = Shape::ALL.len();
+    let mut obs = vec![0.0; 0];
+    let labels = |e: &mut curriculum::env::grasp::GraspEnv, obs: &mut Vec<f32>, k: usize| {
+        obs.resize(e.layout().n_inputs(), 0.0);
+        (0..k)
+            .map(|_| {
+                e.reset(obs).unwrap();
+                e.object_label()
+            })
+            .collect::<Vec<_>>()
+    };
+    // Two envs, the second starting half way round the list: together every shape.
+    let mut a = env("mpl", &["thumb", "index"], &task, 3);
+    let mut b = env("mpl", &["thumb", "index"], &task, 4);
+    a.take_variants_in_turn(0, 2);
+    b.take_variants_in_turn(1, 2);
+    let la = labels(&mut a, &mut obs, 2 * n);
+    let lb = labels(&mut b, &mut obs, n / 2);
+    let mut count = std::collections::BTreeMap::<String, usize>::new();
+    for l in la.iter().chain(&lb) {
+        *count.entry(l.clone()).or_default() += 1;
+    }
+    assert_eq!(count.len(), n, "{count:?}");
+    assert_eq!(la[..n], la[n..], "in turn: the list repeats");
+    assert!(count.values().all(|&c| c == 2 || c == 3), "{count:?}");
+    // The same seed without taking turns draws the objects at random.
+    let mut c = env("mpl", &["thumb", "index"], &task, 3);
+    let lc = labels(&mut c, &mut obs, 2 * n);
+    assert_ne!(la, lc, "a random order differs from the list's");
+    // Reseeding ends taking them in turn.
+    a.seed(3);
+    assert_eq!(labels(&mut a, &mut obs, 2 * n), lc);
+}
+
+#[test]
 fn missing_and_malformed_xml_give_clear_errors() {
     let e = Model::from_xml_path("models/does_not_exist.xml").unwrap_err();
     assert!(matches!(e, MjError::MissingFile { .. }));

@@ -66,6 +66,8 @@ pub struct GraspEnv {
     object_qpos: usize,
     object_home: [f64; 2],
     objects: Vec<ObjectChoice>,
+    /// The next object index when objects are taken in turn (`take_variants_in_turn`).
+    in_turn: Option<usize>,
     current: Option<usize>,
     prev_obj_z: f64,
     /// The object's record centre height this episode (for `rising: record`; moved by
@@ -262,6 +264,7 @@ impl GraspEnv {
             object_qpos: m.jnt_qposadr(m.id(ObjKind::Joint, &spec.object.joint)?),
             object_home: [home[0], home[1]],
             objects,
+            in_turn: None,
             current: None,
             prev_obj_z: 0.0,
             max_obj_z: 0.0,
@@ -415,10 +418,16 @@ impl Env for GraspEnv {
 
     fn seed(&mut self, seed: u64) {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
+        self.in_turn = None;
     }
 
     fn reset(&mut self, obs: &mut [f32]) -> Result<(), EnvError> {
-        let pick = self.rng.gen_range(0..self.objects.len());
+        // The random draw is taken in turn mode too, so the other draws stay the same.
+        let mut pick = self.rng.gen_range(0..self.objects.len());
+        if let Some(next) = &mut self.in_turn {
+            pick = *next % self.objects.len();
+            *next += 1;
+        }
         let start_z = self.task.start_height.sample(&mut self.rng);
         let (dx, dy) = if self.task.placement_radius > 0.0 {
             let r = self.task.placement_radius * self.rng.gen::<f64>().sqrt();
@@ -524,6 +533,10 @@ impl Env for GraspEnv {
 
     fn episode_label(&self) -> Option<String> {
         Some(self.object_label())
+    }
+
+    fn take_variants_in_turn(&mut self, i: usize, k: usize) {
+        self.in_turn = Some(i * self.objects.len() / k.max(1));
     }
 }
 

@@ -58,4 +58,8 @@ pub trait Env: Send {
     fn episode_label(&self) -> Option<String> {
         None
     }
+    /// Take the variants (objects) in turn instead of at random, starting at the `i`-th of
+    /// `k` equal parts of the list, until the next `seed`: `k` envs evaluated together then
+    /// play every variant equally often, within one episode per env. No-op by default.
+    fn take_variants_in_turn(&mut self, _i: usize, _k: usize) {}
 }

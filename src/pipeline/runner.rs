@@ -209,13 +209,19 @@ pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<
         let s = cur.stage(name).expect("stage");
         let spec_hash = sha(&serde_json::json!({"stage": s, "hand": cur.hand.name()}));
         let dep_fps: Vec<&String> = deps(s).iter().map(|d| &fps[d]).collect();
-        let fingerprint = sha(&serde_json::json!({
+        let mut fp = serde_json::json!({
             "format_version": FORMAT_VERSION,
             "spec": spec_hash,
             "seed": s.seed,
             "deps": dep_fps,
             "hand_files": hh,
-        }));
+        });
+        // Session 6: a `per_object` evaluation takes the objects in turn (it drew them at
+        // random before), so its stages ran another evaluation and their best differs.
+        if matches!(&s.kind, StageKind::Train { train, .. } if train.eval.as_ref().is_some_and(|e| e.per_object)) {
+            fp["per_object_in_turn"] = true.into();
+        }
+        let fingerprint = sha(&fp);
         fps.insert(name.clone(), fingerprint.clone());
         let dir = stage_dir(cur, &opts.root, name);
         let entry = lock.stages.get(name);
@@ -1033,8 +1039,13 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         let Some(ev) = &train.eval else {
             return Ok(None);
         };
+        let k = eval_envs.len();
         for (i, e) in eval_envs.iter_mut().enumerate() {
             crate::env::Env::seed(e, eval_seed.wrapping_add(i as u64));
+            // Scored by the worst object: every object gets the same share of episodes.
+            if ev.per_object {
+                crate::env::Env::take_variants_in_turn(e, i, k);
+            }
         }
         // Ctrl-C during a chunk's evaluation abandons it (`None`, as without `eval`): the
         // caller goes back to the last checkpoint, so a resume evaluates there again,
