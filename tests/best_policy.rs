@@ -131,6 +131,28 @@ fn until_greedy_success_stops_at_the_first_evaluation_that_reaches_it() {
 }
 
 #[test]
+fn a_stage_without_eval_is_evaluated_greedily_once_when_it_ends() {
+    // Issue 12: every stage has a greedy success at the end, for the lock and `report`.
+    // A goal below the resting object: every greedy episode succeeds.
+    let yaml = FILE.replace("goal_height: 0.26", "goal_height: 0.01");
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("besttest.yaml");
+    std::fs::write(&file, yaml).unwrap();
+    let ck = dir.path().join("ck");
+    let (code, out) = run(&file, &ck);
+    assert_eq!(code, 0, "{out}");
+    assert!(out.contains("two: greedy evaluation at the end (2 episodes): 100.0%"), "{out}");
+    let lock = Lock::load(&ck.join("besttest/curriculum.lock")).unwrap();
+    let e = &lock.stages["two"];
+    assert_eq!((e.greedy_success, e.best_episode), (Some(1.0), Some(2)));
+    assert_eq!(e.best_checkpoint_hash, None);
+    let two = ck.join("besttest/two");
+    assert!(!two.join("best.safetensors").exists(), "no best network without `eval`");
+    let fin = Checkpoint::load(&two.join("final.safetensors")).unwrap();
+    assert_eq!(fin.meta.greedy_success, Some(1.0));
+}
+
+#[test]
 fn bad_best_policy_keys_are_refused() {
     let cases = [
         (

@@ -46,7 +46,8 @@ pub struct Entry {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub parent_checkpoint: Option<String>,
     /// The best greedy evaluation (`train.eval`): its success rate, the episodes trained
-    /// when it was taken, and the SHA-256 of best.safetensors.
+    /// when it was taken, and the SHA-256 of best.safetensors. A stage without `eval`
+    /// has the closing evaluation of its final network here, and no best checkpoint.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub greedy_success: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]

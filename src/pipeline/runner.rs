@@ -6,7 +6,7 @@
 //! checkpoint match is skipped, a change reruns it and everything downstream.
 use super::lock::{Entry, Lock, Outcome};
 use super::nets;
-use super::spec::{Curriculum, Stage, StageKind};
+use super::spec::{Curriculum, EvalSpec, Stage, StageKind};
 use crate::checkpoint::{file_hash, hex, Checkpoint, Expect, Metadata, FORMAT_VERSION};
 use crate::env::GraspEnv;
 use crate::metrics::{CsvWriter, MovingRate, Row};
@@ -18,6 +18,9 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
+
+/// Greedy episodes of the closing evaluation of a stage without `eval` (issue 12).
+pub const CLOSING_EVAL_EPISODES: u64 = 50;
 
 /// Set by Ctrl-C / SIGTERM, or by a failing stage; training loops stop at the next step
 /// and write `latest`.
@@ -963,17 +966,24 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
     // Evaluation envs: their own seeds, reset to the same seeds before every evaluation,
     // so every evaluation of the stage plays the same episodes (a fair comparison).
     let eval_seed = s.seed ^ 0x5eed_e7a1_0000_0001;
-    let mut eval_envs = match &train.eval {
-        Some(ev) => {
-            // The stage's task, with the object moved up to `placement_radius` where the
-            // evaluation asks for it (a fixed task would give one trajectory 20 times).
-            let mut t = task.clone();
-            if let Some(r) = ev.placement_radius {
-                t.placement_radius = r;
-            }
-            build_envs(hand, &s.fingers, &t, train.envs, eval_seed, 0)?
+    // Without `eval`, the stage is still evaluated greedily once, when it ends
+    // (CLOSING_EVAL_EPISODES episodes on its own task): its greedy success for the lock
+    // and `report`. That evaluation keeps no best network.
+    let closing_eval = EvalSpec {
+        every: u64::MAX,
+        episodes: CLOSING_EVAL_EPISODES,
+        per_object: false,
+        placement_radius: None,
+    };
+    let eval_spec = train.eval.as_ref().unwrap_or(&closing_eval);
+    let mut eval_envs = {
+        // The stage's task, with the object moved up to `placement_radius` where the
+        // evaluation asks for it (a fixed task would give one trajectory 20 times).
+        let mut t = task.clone();
+        if let Some(r) = eval_spec.placement_radius {
+            t.placement_radius = r;
         }
-        None => Vec::new(),
+        build_envs(hand, &s.fingers, &t, train.envs, eval_seed, 0)?
     };
     let pb = bar(sh, &s.name, train.episodes);
     pb.set_position(first_episode);
@@ -1036,9 +1046,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
                         last_per_object: &mut String,
                         stoppable: bool|
      -> anyhow::Result<Option<f64>> {
-        let Some(ev) = &train.eval else {
-            return Ok(None);
-        };
+        let ev = eval_spec;
         let k = eval_envs.len();
         for (i, e) in eval_envs.iter_mut().enumerate() {
             crate::env::Env::seed(e, eval_seed.wrapping_add(i as u64));
@@ -1077,7 +1085,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         } else {
             sum.success_rate
         };
-        if best.is_none_or(|(b, _)| g >= b) {
+        if train.eval.is_some() && best.is_none_or(|(b, _)| g >= b) {
             *best = Some((g, at));
             let mut m = meta.clone();
             m.episodes = at;
@@ -1243,7 +1251,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         }
     }
     pb.finish_and_clear();
-    if !interrupted && train.eval.is_some() && last_eval_at != Some(next) {
+    if !interrupted && last_eval_at != Some(next) {
         // The policy the stage ends with is a candidate for the best too.
         let g = evaluate(&mut agent, &meta, next, &mut best, &mut per_object, false)?;
         last_greedy = g;
@@ -1299,7 +1307,9 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         Some(rate.rate()),
         Some(file_hash(&fin)?),
         reached_at,
-        best,
+        // Without `eval`, the closing evaluation of the final network is the stage's
+        // greedy success (no best.safetensors).
+        best.or_else(|| train.eval.is_none().then_some(()).and(last_greedy).map(|g| (g, next))),
         best_hash,
     )?;
     let secs = t0.elapsed().as_secs_f64();
