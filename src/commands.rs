@@ -571,6 +571,7 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
         root: a.checkpoints.clone(),
         multi: None,
         job: false,
+        slots: None,
     };
     if a.executor != "local" {
         return run_with_executor(a, &cur, &seeds, &opts);
@@ -605,7 +606,8 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
         }
     );
     // One seed: the run as it always was. Several: one run per seed (its own folder, lock
-    // and fingerprints), `--jobs` of them at a time; stages within a seed run in order.
+    // and fingerprints), all at once, sharing `--jobs` slots: any seed's ready stages (its
+    // DAG's branches too) fill them.
     let report = if seeds.is_empty() {
         run(&cur, &opts)?
     } else {
@@ -621,15 +623,17 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
             },
         );
         let per_seed = RunOptions {
-            jobs: 1,
+            jobs,
             multi: Some(multi),
+            slots: Some(crate::pipeline::runner::Slots::new(jobs)),
             ..opts.clone()
         };
-        let jobs = if a.dry_run { 1 } else { jobs };
+        // A dry run prints the seeds' plans one after another.
+        let workers = if a.dry_run { 1 } else { curs.len() };
         let queue = std::sync::Mutex::new(curs.iter().rev().collect::<Vec<_>>());
         let results = std::sync::Mutex::new(Vec::new());
         std::thread::scope(|scope| {
-            for _ in 0..jobs.min(curs.len()) {
+            for _ in 0..workers {
                 scope.spawn(|| loop {
                     let Some(c) = queue.lock().expect("queue").pop() else {
                         break;

@@ -186,3 +186,76 @@ fn the_lock_stays_consistent_when_jobs_finish_together() {
         }
     }
 }
+
+const BRANCHES: &str = r#"name: branches
+hand: gripper
+defaults:
+  agent: {hidden: [16], batch: 8, learning_starts: 10, replay: {capacity: 2000},
+          epsilon: {over_episodes: 5}}
+  task: {object: sphere, start_height: 0.15, goal_height: 0.26, steps: 20}
+stages:
+  root:
+    fingers: [claw_left]
+    train: {episodes: 2, threads: 1, envs: 1}
+  long:
+    from: root
+    train: {episodes: 400, threads: 1, envs: 1, checkpoint_every: 400}
+  short:
+    from: root
+    train: {episodes: 3, threads: 1, envs: 1}
+"#;
+
+#[test]
+fn a_seeds_branches_run_side_by_side_and_seeds_share_the_jobs() {
+    // `--seeds` with `--jobs 2`: the two branches of one seed run at once. Seen in the
+    // lock while the run goes on: `short` done while `long` is still `incomplete` (in
+    // order, `long` would either be done or not started when `short` ends).
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("branches.yaml");
+    std::fs::write(&file, BRANCHES).unwrap();
+    let ck = dir.path().join("ck");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_curriculum"))
+        .args(["run", file.to_str().unwrap(), "--checkpoints", ck.to_str().unwrap()])
+        .args(["--seeds", "1", "--jobs", "2"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let lock_path = ck.join("branches/seed-1/curriculum.lock");
+    let mut side_by_side = false;
+    let status = loop {
+        if let Ok(Some(st)) = child.try_wait() {
+            break st;
+        }
+        if let Ok(l) = Lock::load(&lock_path) {
+            let outcome = |s: &str| l.stages.get(s).map(|e| e.outcome.name().to_string());
+            if outcome("short").as_deref() == Some("done")
+                && outcome("long").as_deref() == Some("incomplete")
+            {
+                side_by_side = true;
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
+    assert!(status.success(), "{status}");
+    assert!(side_by_side, "`short` never finished while `long` ran");
+    // Two seeds on two slots: every stage of both seeds finishes (no seed waits forever
+    // for a slot the other holds).
+    let (code, out) = cli(&[
+        "run",
+        file.to_str().unwrap(),
+        "--checkpoints",
+        ck.to_str().unwrap(),
+        "--seeds",
+        "1,2",
+        "--jobs",
+        "2",
+    ]);
+    assert_eq!(code, 0, "{out}");
+    for s in ["seed-1", "seed-2"] {
+        let l = Lock::load(&ck.join(format!("branches/{s}/curriculum.lock"))).unwrap();
+        for st in ["root", "long", "short"] {
+            assert_eq!(l.stages[st].outcome.name(), "done", "{s}/{st}: {out}");
+        }
+    }
+}

@@ -66,6 +66,47 @@ pub struct RunOptions {
     /// machines. So no `.run.pid` guard over the folder, and only the selected stage's
     /// own stale temp files are removed (a PID from another machine means nothing here).
     pub job: bool,
+    /// Stage runs at once, shared with concurrent runs (the seeds of `run --seeds`): a
+    /// stage starts only when it gets one of these slots as well as one of `jobs`.
+    pub slots: Option<Arc<Slots>>,
+}
+
+/// A counting semaphore over stage runs, shared by the concurrent `run` calls of a
+/// multi-seed run, so that every seed's independent stages (DAG branches) fill the
+/// `--jobs` slots, not only one stage per seed.
+#[derive(Debug)]
+pub struct Slots {
+    free: Mutex<usize>,
+    freed: std::sync::Condvar,
+}
+
+impl Slots {
+    pub fn new(n: usize) -> Arc<Slots> {
+        Arc::new(Slots {
+            free: Mutex::new(n.max(1)),
+            freed: std::sync::Condvar::new(),
+        })
+    }
+
+    fn try_take(&self) -> bool {
+        let mut f = self.free.lock().expect("slots");
+        if *f == 0 {
+            return false;
+        }
+        *f -= 1;
+        true
+    }
+
+    fn give(&self) {
+        *self.free.lock().expect("slots") += 1;
+        self.freed.notify_all();
+    }
+
+    /// Wait until a slot is free, at most `d` (the caller re-checks STOP and tries).
+    fn wait(&self, d: std::time::Duration) {
+        let f = self.free.lock().expect("slots");
+        let _ = self.freed.wait_timeout_while(f, d, |f| *f == 0);
+    }
 }
 
 /// Why a stage would run.
@@ -439,7 +480,8 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
         let (tx, rx) = std::sync::mpsc::channel::<(String, anyhow::Result<StageResult>)>();
         let mut running = 0usize;
         loop {
-            // Start every ready stage, up to `jobs`.
+            // Start every ready stage, up to `jobs` (and the shared slots).
+            let mut starved = false;
             if error.is_none() && report.interrupted.is_none() && !STOP.load(Ordering::SeqCst) {
                 let mut i = 0;
                 while i < pending.len() && running < jobs {
@@ -465,6 +507,10 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
                         continue;
                     }
                     if deps_ready {
+                        if opts.slots.as_ref().is_some_and(|sl| !sl.try_take()) {
+                            starved = true;
+                            break;
+                        }
                         pending.remove(i);
                         running += 1;
                         running_names.lock().expect("m").insert(p.name.clone());
@@ -479,6 +525,9 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
                             .unwrap_or_else(|payload| {
                                 Err(anyhow::anyhow!("panicked: {}", panic_message(&*payload)))
                             });
+                            if let Some(sl) = &opts.slots {
+                                sl.give();
+                            }
                             let _ = tx.send((p.name.clone(), r));
                         });
                     } else {
@@ -486,15 +535,33 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
                     }
                 }
             }
+            // A ready stage waiting for a slot another seed's run holds: wait for one,
+            // and look again (while this run's own stages go on).
+            let slot_wait = std::time::Duration::from_millis(200);
             if running == 0 {
-                break;
+                match &opts.slots {
+                    Some(sl) if starved && !STOP.load(Ordering::SeqCst) => {
+                        sl.wait(slot_wait);
+                        continue;
+                    }
+                    _ => break,
+                }
             }
             // Every spawned stage sends exactly once (panics included, see above).
-            let Ok((name, r)) = rx.recv() else {
-                error.get_or_insert_with(|| {
-                    anyhow::anyhow!("a stage thread ended without a report")
-                });
-                break;
+            let got = if starved {
+                rx.recv_timeout(slot_wait)
+            } else {
+                rx.recv().map_err(|_| std::sync::mpsc::RecvTimeoutError::Disconnected)
+            };
+            let (name, r) = match got {
+                Ok(x) => x,
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => continue,
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                    error.get_or_insert_with(|| {
+                        anyhow::anyhow!("a stage thread ended without a report")
+                    });
+                    break;
+                }
             };
             running -= 1;
             running_names.lock().expect("m").remove(&name);
