@@ -572,6 +572,7 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
         multi: None,
         job: false,
         slots: None,
+        slot_rank: 0,
     };
     if a.executor != "local" {
         return run_with_executor(a, &cur, &seeds, &opts);
@@ -607,7 +608,7 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
     );
     // One seed: the run as it always was. Several: one run per seed (its own folder, lock
     // and fingerprints), all at once, sharing `--jobs` slots: any seed's ready stages (its
-    // DAG's branches too) fill them.
+    // DAG's branches too) fill them, the first seeds' first when they compete.
     let report = if seeds.is_empty() {
         run(&cur, &opts)?
     } else {
@@ -630,19 +631,25 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
         };
         // A dry run prints the seeds' plans one after another.
         let workers = if a.dry_run { 1 } else { curs.len() };
-        let queue = std::sync::Mutex::new(curs.iter().rev().collect::<Vec<_>>());
+        let queue = std::sync::Mutex::new(curs.iter().enumerate().rev().collect::<Vec<_>>());
         let results = std::sync::Mutex::new(Vec::new());
         std::thread::scope(|scope| {
             for _ in 0..workers {
                 scope.spawn(|| loop {
-                    let Some(c) = queue.lock().expect("queue").pop() else {
+                    let Some((rank, c)) = queue.lock().expect("queue").pop() else {
                         break;
                     };
                     if crate::pipeline::runner::STOP.load(std::sync::atomic::Ordering::SeqCst) {
                         break;
                     }
                     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        run(c, &per_seed)
+                        run(
+                            c,
+                            &RunOptions {
+                                slot_rank: rank,
+                                ..per_seed.clone()
+                            },
+                        )
                     }))
                     .unwrap_or_else(|_| Err(anyhow::anyhow!("the run panicked")));
                     results

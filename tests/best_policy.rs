@@ -141,13 +141,19 @@ fn a_stage_without_eval_is_evaluated_greedily_once_when_it_ends() {
     let ck = dir.path().join("ck");
     let (code, out) = run(&file, &ck);
     assert_eq!(code, 0, "{out}");
-    assert!(out.contains("two: greedy evaluation at the end (2 episodes): 100.0%"), "{out}");
+    assert!(
+        out.contains("two: greedy evaluation at the end (2 episodes): 100.0%"),
+        "{out}"
+    );
     let lock = Lock::load(&ck.join("besttest/curriculum.lock")).unwrap();
     let e = &lock.stages["two"];
     assert_eq!((e.greedy_success, e.best_episode), (Some(1.0), Some(2)));
     assert_eq!(e.best_checkpoint_hash, None);
     let two = ck.join("besttest/two");
-    assert!(!two.join("best.safetensors").exists(), "no best network without `eval`");
+    assert!(
+        !two.join("best.safetensors").exists(),
+        "no best network without `eval`"
+    );
     let fin = Checkpoint::load(&two.join("final.safetensors")).unwrap();
     assert_eq!(fin.meta.greedy_success, Some(1.0));
 }

@@ -215,7 +215,12 @@ fn a_seeds_branches_run_side_by_side_and_seeds_share_the_jobs() {
     std::fs::write(&file, BRANCHES).unwrap();
     let ck = dir.path().join("ck");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_curriculum"))
-        .args(["run", file.to_str().unwrap(), "--checkpoints", ck.to_str().unwrap()])
+        .args([
+            "run",
+            file.to_str().unwrap(),
+            "--checkpoints",
+            ck.to_str().unwrap(),
+        ])
         .args(["--seeds", "1", "--jobs", "2"])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())

@@ -69,43 +69,62 @@ pub struct RunOptions {
     /// Stage runs at once, shared with concurrent runs (the seeds of `run --seeds`): a
     /// stage starts only when it gets one of these slots as well as one of `jobs`.
     pub slots: Option<Arc<Slots>>,
+    /// This run's rank for `slots` (the seed's place in the list).
+    pub slot_rank: usize,
 }
 
 /// A counting semaphore over stage runs, shared by the concurrent `run` calls of a
 /// multi-seed run, so that every seed's independent stages (DAG branches) fill the
-/// `--jobs` slots, not only one stage per seed.
+/// `--jobs` slots, not only one stage per seed. A free slot goes to the waiting run of
+/// the lowest rank (the first seed) first, so the seeds' chains finish in order.
 #[derive(Debug)]
 pub struct Slots {
-    free: Mutex<usize>,
+    /// Free slots, and the ranks of the runs that found none.
+    state: Mutex<(usize, BTreeSet<usize>)>,
     freed: std::sync::Condvar,
 }
 
 impl Slots {
     pub fn new(n: usize) -> Arc<Slots> {
         Arc::new(Slots {
-            free: Mutex::new(n.max(1)),
+            state: Mutex::new((n.max(1), BTreeSet::new())),
             freed: std::sync::Condvar::new(),
         })
     }
 
-    fn try_take(&self) -> bool {
-        let mut f = self.free.lock().expect("slots");
-        if *f == 0 {
-            return false;
+    /// Take a slot for the run of `rank`, unless none is free or a lower rank waits.
+    fn try_take(&self, rank: usize) -> bool {
+        let mut st = self.state.lock().expect("slots");
+        let (free, waiting) = &mut *st;
+        if *free > 0 && waiting.iter().next().is_none_or(|&w| w >= rank) {
+            *free -= 1;
+            waiting.remove(&rank);
+            true
+        } else {
+            waiting.insert(rank);
+            false
         }
-        *f -= 1;
-        true
+    }
+
+    /// The run of `rank` waits for no slot (it looks again, or it ended).
+    fn leave(&self, rank: usize) {
+        if self.state.lock().expect("slots").1.remove(&rank) {
+            self.freed.notify_all();
+        }
     }
 
     fn give(&self) {
-        *self.free.lock().expect("slots") += 1;
+        self.state.lock().expect("slots").0 += 1;
         self.freed.notify_all();
     }
 
-    /// Wait until a slot is free, at most `d` (the caller re-checks STOP and tries).
-    fn wait(&self, d: std::time::Duration) {
-        let f = self.free.lock().expect("slots");
-        let _ = self.freed.wait_timeout_while(f, d, |f| *f == 0);
+    /// Wait until a slot is free for `rank`, at most `d` (the caller re-checks STOP and
+    /// tries).
+    fn wait(&self, rank: usize, d: std::time::Duration) {
+        let st = self.state.lock().expect("slots");
+        let _ = self.freed.wait_timeout_while(st, d, |(free, waiting)| {
+            *free == 0 || waiting.iter().next().is_some_and(|&w| w < rank)
+        });
     }
 }
 
@@ -262,7 +281,8 @@ pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<
         });
         // Session 6: a `per_object` evaluation takes the objects in turn (it drew them at
         // random before), so its stages ran another evaluation and their best differs.
-        if matches!(&s.kind, StageKind::Train { train, .. } if train.eval.as_ref().is_some_and(|e| e.per_object)) {
+        if matches!(&s.kind, StageKind::Train { train, .. } if train.eval.as_ref().is_some_and(|e| e.per_object))
+        {
             fp["per_object_in_turn"] = true.into();
         }
         let fingerprint = sha(&fp);
@@ -482,6 +502,9 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
         loop {
             // Start every ready stage, up to `jobs` (and the shared slots).
             let mut starved = false;
+            if let Some(sl) = &opts.slots {
+                sl.leave(opts.slot_rank);
+            }
             if error.is_none() && report.interrupted.is_none() && !STOP.load(Ordering::SeqCst) {
                 let mut i = 0;
                 while i < pending.len() && running < jobs {
@@ -507,7 +530,11 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
                         continue;
                     }
                     if deps_ready {
-                        if opts.slots.as_ref().is_some_and(|sl| !sl.try_take()) {
+                        if opts
+                            .slots
+                            .as_ref()
+                            .is_some_and(|sl| !sl.try_take(opts.slot_rank))
+                        {
                             starved = true;
                             break;
                         }
@@ -541,7 +568,7 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
             if running == 0 {
                 match &opts.slots {
                     Some(sl) if starved && !STOP.load(Ordering::SeqCst) => {
-                        sl.wait(slot_wait);
+                        sl.wait(opts.slot_rank, slot_wait);
                         continue;
                     }
                     _ => break,
@@ -551,7 +578,8 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
             let got = if starved {
                 rx.recv_timeout(slot_wait)
             } else {
-                rx.recv().map_err(|_| std::sync::mpsc::RecvTimeoutError::Disconnected)
+                rx.recv()
+                    .map_err(|_| std::sync::mpsc::RecvTimeoutError::Disconnected)
             };
             let (name, r) = match got {
                 Ok(x) => x,
@@ -588,6 +616,9 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
         }
     });
     overall.finish_and_clear();
+    if let Some(sl) = &opts.slots {
+        sl.leave(opts.slot_rank);
+    }
     if let Some(e) = error {
         return Err(e);
     }
@@ -1376,7 +1407,14 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         reached_at,
         // Without `eval`, the closing evaluation of the final network is the stage's
         // greedy success (no best.safetensors).
-        best.or_else(|| train.eval.is_none().then_some(()).and(last_greedy).map(|g| (g, next))),
+        best.or_else(|| {
+            train
+                .eval
+                .is_none()
+                .then_some(())
+                .and(last_greedy)
+                .map(|g| (g, next))
+        }),
         best_hash,
     )?;
     let secs = t0.elapsed().as_secs_f64();
@@ -1503,4 +1541,26 @@ pub fn lock_rows(cur: &Curriculum, root: &Path) -> anyhow::Result<(Lock, Vec<Pla
         },
     )?;
     Ok((lock, planned))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Slots;
+
+    #[test]
+    fn a_free_slot_goes_to_the_lowest_waiting_rank() {
+        let sl = Slots::new(1);
+        assert!(sl.try_take(1), "a free slot and no one waiting");
+        assert!(!sl.try_take(0), "none free: rank 0 waits");
+        sl.give();
+        assert!(!sl.try_take(2), "rank 0 waits and comes first");
+        assert!(sl.try_take(0));
+        sl.give();
+        // Rank 2 still waits; rank 1 comes before it.
+        assert!(sl.try_take(1));
+        sl.give();
+        sl.leave(2);
+        assert!(sl.try_take(3), "no one waits any more");
+        assert!(!sl.try_take(3), "one slot only");
+    }
 }
