@@ -168,19 +168,22 @@ pub fn markdown(cur: &Curriculum, reports: &[StageReport]) -> String {
         reports.iter().map(|r| r.seeds.len()).max().unwrap_or(0)
     );
     for r in reports {
+        // A stage with no target (a measured one, or a graft) has no episodes to target;
+        // a stage no seed finished has no time.
+        let targeted = r.seeds.iter().any(|x| x.has_target);
+        let dash = || "-".to_string();
         s.push_str(&format!(
-            "| {} | {}/{} | {}/{} | {} | {} | {} | {} | {:.0} s | {:.0} |\n",
+            "| {} | {}/{} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.stage,
             r.finished,
             r.seeds.len(),
-            r.reached,
-            r.finished,
-            r.episodes_median.show(0),
-            r.episodes_iqm.show(0),
+            if targeted { format!("{}/{}", r.reached, r.finished) } else { "no target".into() },
+            if targeted { r.episodes_median.show(0) } else { dash() },
+            if targeted { r.episodes_iqm.show(0) } else { dash() },
             r.greedy_mean.show(2),
             r.greedy_iqm.show(2),
-            r.seconds_mean,
-            r.steps_per_second
+            if r.finished > 0 { format!("{:.0} s", r.seconds_mean) } else { dash() },
+            if r.finished > 0 { format!("{:.0}", r.steps_per_second) } else { dash() },
         ));
     }
     s.push_str("\nA seed that never reached the target counts at its budget. CIs: percentile bootstrap over seeds, 2000 resamples.\n");
