@@ -35,13 +35,28 @@ fn run(file: &Path, ck: &Path) -> (i32, String) {
     ])
 }
 
-#[test]
-fn evaluations_best_checkpoint_and_children_from_best_or_final() {
+/// Write `yaml` as besttest.yaml in a fresh folder and run it there: (the folder, the
+/// file, the checkpoints root, exit code, output).
+fn run_fresh(
+    yaml: &str,
+) -> (
+    tempfile::TempDir,
+    std::path::PathBuf,
+    std::path::PathBuf,
+    i32,
+    String,
+) {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("besttest.yaml");
-    std::fs::write(&file, FILE).unwrap();
+    std::fs::write(&file, yaml).unwrap();
     let ck = dir.path().join("ck");
     let (code, out) = run(&file, &ck);
+    (dir, file, ck, code, out)
+}
+
+#[test]
+fn evaluations_best_checkpoint_and_children_from_best_or_final() {
+    let (_dir, file, ck, code, out) = run_fresh(FILE);
     assert_eq!(code, 0, "{out}");
     let one = ck.join("besttest/one");
     // Evaluations after episodes 3 and 6 (every 3) and at the end (7), on the row of the
@@ -116,11 +131,7 @@ fn until_greedy_success_stops_at_the_first_evaluation_that_reaches_it() {
             "train: {episodes: 7, checkpoint_every: 4, eval: {every: 3, episodes: 2}}",
             "train: {episodes: 50, eval: {every: 4, episodes: 3}, until: {greedy_success: 0.9}}",
         );
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("besttest.yaml");
-    std::fs::write(&file, yaml).unwrap();
-    let ck = dir.path().join("ck");
-    let (code, out) = run(&file, &ck);
+    let (_dir, _file, ck, code, out) = run_fresh(&yaml);
     assert_eq!(code, 0, "{out}");
     let lock = Lock::load(&ck.join("besttest/curriculum.lock")).unwrap();
     let e = &lock.stages["one"];
@@ -135,11 +146,7 @@ fn a_stage_without_eval_is_evaluated_greedily_once_when_it_ends() {
     // Issue 12: every stage has a greedy success at the end, for the lock and `report`.
     // A goal below the resting object: every greedy episode succeeds.
     let yaml = FILE.replace("goal_height: 0.26", "goal_height: 0.01");
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("besttest.yaml");
-    std::fs::write(&file, yaml).unwrap();
-    let ck = dir.path().join("ck");
-    let (code, out) = run(&file, &ck);
+    let (_dir, _file, ck, code, out) = run_fresh(&yaml);
     assert_eq!(code, 0, "{out}");
     assert!(
         out.contains("two: greedy evaluation at the end (2 episodes): 100.0%"),

@@ -81,7 +81,10 @@ fn seeds_run_in_their_own_folders_differ_and_reproduce() {
     assert!(rep.contains("| one | 3/3 |"), "{rep}");
     // `two` has no target: no episodes to target; its greedy success is its closing
     // evaluation's (it has no `eval`).
-    assert!(rep.contains("| two | 3/3 | no target | - | - | 0.00 [0.00, 0.00] |"), "{rep}");
+    assert!(
+        rep.contains("| two | 3/3 | no target | - | - | 0.00 [0.00, 0.00] |"),
+        "{rep}"
+    );
     assert!(rep.contains("IQM") && rep.contains("95% CI"), "{rep}");
     assert!(ck.join("seeded/report/one.svg").exists());
     let (code, js) = cli(&["report", f, "--checkpoints", c, "--json"]);

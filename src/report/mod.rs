@@ -177,13 +177,33 @@ pub fn markdown(cur: &Curriculum, reports: &[StageReport]) -> String {
             r.stage,
             r.finished,
             r.seeds.len(),
-            if targeted { format!("{}/{}", r.reached, r.finished) } else { "no target".into() },
-            if targeted { r.episodes_median.show(0) } else { dash() },
-            if targeted { r.episodes_iqm.show(0) } else { dash() },
+            if targeted {
+                format!("{}/{}", r.reached, r.finished)
+            } else {
+                "no target".into()
+            },
+            if targeted {
+                r.episodes_median.show(0)
+            } else {
+                dash()
+            },
+            if targeted {
+                r.episodes_iqm.show(0)
+            } else {
+                dash()
+            },
             r.greedy_mean.show(2),
             r.greedy_iqm.show(2),
-            if r.finished > 0 { format!("{:.0} s", r.seconds_mean) } else { dash() },
-            if r.finished > 0 { format!("{:.0}", r.steps_per_second) } else { dash() },
+            if r.finished > 0 {
+                format!("{:.0} s", r.seconds_mean)
+            } else {
+                dash()
+            },
+            if r.finished > 0 {
+                format!("{:.0}", r.steps_per_second)
+            } else {
+                dash()
+            },
         ));
     }
     s.push_str("\nA seed that never reached the target counts at its budget. CIs: percentile bootstrap over seeds, 2000 resamples.\n");
