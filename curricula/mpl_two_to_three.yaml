@@ -16,8 +16,9 @@
 # Learning settings (session 5, docs/results.md): the +0.1 for "rising" only counts a new
 # record height (`rising: record`; the study's step rule pays a hand that rocks a round
 # object on every up-tick), Polyak-averaged targets (target_tau 0.005), lr 5e-5 and batch
-# 128. With them E10 reached 100% greedy on every shape on seed 1; with session 4's
-# settings (hard target copies, lr 1e-4, batch 64, the step rule) it never passed 64.7%.
+# 128. With them E10 met 90% on every shape on seeds 1, 3 and 4 of five (session 6; seeds
+# 2 and 5 peaked at 75%); with session 4's settings (hard target copies, lr 1e-4, batch
+# 64, the step rule) it never passed 64.7%.
 name: mpl_two_to_three
 hand: mpl
 seed: 1

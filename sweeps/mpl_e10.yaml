@@ -3,7 +3,7 @@
 # exploration (the stage starts from E9's network, so `agent.hidden` cannot change), by
 # the best greedy success of the worst shape. Its ancestors (E8, E9) run once.
 # Not run yet: it is left for after the headline chain (issue 10); 16 trials of this
-# 2000-episode stage are an overnight job on 2 cores:
+# 1500-episode stage are an overnight job on 2 cores:
 #
 #   curriculum sweep sweeps/mpl_e10.yaml --jobs 1
 name: mpl_e10
