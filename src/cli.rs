@@ -356,6 +356,15 @@ pub struct RenderArgs {
     /// Override the episode's step limit.
     #[arg(long)]
     pub steps: Option<usize>,
+    #[arg(long)]
+    pub goal_height: Option<f64>,
+    /// Shake the arm: x/y target noise of ±AMPLITUDE m per step once the object is above
+    /// 0.1 m; success = 50 steps held above the goal.
+    #[arg(long)]
+    pub shaking: Option<f64>,
+    /// Act ε-greedily with this ε on every actuator instead of greedily.
+    #[arg(long, default_value_t = 0.0)]
+    pub epsilon: f64,
     /// Frames per second of the animation.
     #[arg(long, default_value_t = 25.0)]
     pub fps: f64,

@@ -1134,6 +1134,14 @@ impl TaskFlags {
     }
 }
 
+/// `--epsilon` of eval and render.
+fn check_epsilon(e: f64) -> anyhow::Result<()> {
+    if !(0.0..=1.0).contains(&e) {
+        return Err(bad_input(format!("--epsilon {e}: must be in [0, 1]")));
+    }
+    Ok(())
+}
+
 fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
     let flags = TaskFlags {
         goal_height: a.goal_height,
@@ -1156,12 +1164,7 @@ fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
             a.episodes
         )));
     }
-    if !(0.0..=1.0).contains(&a.epsilon) {
-        return Err(bad_input(format!(
-            "--epsilon {}: must be in [0, 1]",
-            a.epsilon
-        )));
-    }
+    check_epsilon(a.epsilon)?;
     let r = crate::pipeline::eval::evaluate(
         &a.checkpoint,
         None,
@@ -1207,6 +1210,7 @@ fn record_eval(a: &EvalArgs, flags: &TaskFlags, dir: &Path) -> anyhow::Result<()
         fps: 25.0,
         every: 2,
         camera: crate::render::CameraPreset::Front,
+        epsilon: a.epsilon,
     };
     let n = a.episodes.min(RECORD_EPISODES);
     record_episodes(p, opts, n, |i| dir.join(format!("episode_{i}.gif")), true)?;
@@ -1320,9 +1324,12 @@ fn render(a: &RenderArgs) -> anyhow::Result<i32> {
         .checkpoint
         .as_ref()
         .expect("clap requires CHECKPOINT or --model");
+    check_epsilon(a.epsilon)?;
     let flags = TaskFlags {
+        goal_height: a.goal_height,
         steps: a.steps,
         placement_radius: a.placement_radius,
+        shaking: a.shaking,
         ..TaskFlags::parse(
             a.object.as_deref(),
             a.start_height.as_deref(),
@@ -1336,10 +1343,16 @@ fn render(a: &RenderArgs) -> anyhow::Result<i32> {
         fps: a.fps,
         every: a.every,
         camera,
+        epsilon: a.epsilon,
     };
     println!(
-        "rendering {} greedy episode(s) of {} (camera {}, every {} step(s))",
+        "rendering {} {} episode(s) of {} (camera {}, every {} step(s))",
         a.episodes,
+        if a.epsilon > 0.0 {
+            format!("ε={}", a.epsilon)
+        } else {
+            "greedy".into()
+        },
         ckpt.display(),
         camera.name(),
         a.every

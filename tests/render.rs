@@ -151,6 +151,29 @@ fn gif_of_a_short_episode_has_the_expected_frames() {
     assert!(distinct.len() > 1, "every frame is the same");
 }
 
+/// eval's task and acting flags apply to render too: `--shaking`, `--goal-height`,
+/// `--epsilon` (ε = 1 acts at random, so its frames differ from the greedy ones), and a bad
+/// ε is refused with exit 2.
+#[test]
+fn render_takes_evals_shaking_goal_and_epsilon_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    let (greedy, random) = (dir.path().join("g.gif"), dir.path().join("r.gif"));
+    let (code, text) = render_short(&greedy, &[]);
+    assert_eq!(code, Some(0), "{text}");
+    let flags = ["--epsilon", "1", "--shaking", "0.15", "--goal-height", "0.3"];
+    let (code, text) = render_short(&random, &flags);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("rendering 1 ε=1 episode(s)"), "{text}");
+    assert_ne!(
+        std::fs::read(&greedy).unwrap(),
+        std::fs::read(&random).unwrap(),
+        "ε = 1 rendered the greedy episode"
+    );
+    let (code, text) = render_short(&dir.path().join("x.gif"), &["--epsilon", "2"]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("--epsilon 2: must be in [0, 1]"), "{text}");
+}
+
 /// MP4 through ffmpeg (CI installs it): the file ffprobe reads back has the frames, size
 /// and rate asked for. Where ffmpeg is missing, `.mp4` must be refused with exit 2 and a
 /// message naming ffmpeg instead.

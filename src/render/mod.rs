@@ -175,6 +175,8 @@ pub struct RecordOptions {
     /// Render every K-th agent step (and always the first and the last).
     pub every: usize,
     pub camera: CameraPreset,
+    /// ε on every actuator (0 = greedy), as `eval --epsilon`.
+    pub epsilon: f64,
 }
 
 /// What one recorded episode did.
@@ -253,8 +255,10 @@ impl Recorder {
         let first = self.frame(env, &wrap(&[head(0, 0.0, false)], chars))?;
         let mut last = first;
         let mut pending = true; // `last` has not been pushed yet
+        let eps =
+            (self.opts.epsilon > 0.0).then(|| vec![vec![self.opts.epsilon; layout.n_actuators()]]);
         loop {
-            let acted = agent.act(&obs, None);
+            let acted = agent.act(&obs, eps.as_deref());
             let actions = &acted.actions[0];
             let out = env.step(actions, &mut obs)?;
             rec.steps += 1;
