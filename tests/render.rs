@@ -160,7 +160,14 @@ fn render_takes_evals_shaking_goal_and_epsilon_flags() {
     let (greedy, random) = (dir.path().join("g.gif"), dir.path().join("r.gif"));
     let (code, text) = render_short(&greedy, &[]);
     assert_eq!(code, Some(0), "{text}");
-    let flags = ["--epsilon", "1", "--shaking", "0.15", "--goal-height", "0.3"];
+    let flags = [
+        "--epsilon",
+        "1",
+        "--shaking",
+        "0.15",
+        "--goal-height",
+        "0.3",
+    ];
     let (code, text) = render_short(&random, &flags);
     assert_eq!(code, Some(0), "{text}");
     assert!(text.contains("rendering 1 ε=1 episode(s)"), "{text}");
