@@ -331,7 +331,8 @@ pub struct RenderArgs {
     /// `mpl`, `gripper`, a `*.hand.yaml` or an MJCF `*.xml`. No network.
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Output file: .gif (animation), .png (contact sheet of frames) or .mp4 (ffmpeg).
+    /// Output file: .gif (animation), .apng (lossless animation, at most 1000 frames),
+    /// .png (contact sheet of frames) or .mp4 (ffmpeg).
     #[arg(long)]
     pub out: PathBuf,
     #[arg(long, default_value_t = 1)]

@@ -151,6 +151,33 @@ fn gif_of_a_short_episode_has_the_expected_frames() {
     assert!(distinct.len() > 1, "every frame is the same");
 }
 
+/// An .apng holds every frame, animated: 10 steps, every 2nd = 6 frames, each decoding to
+/// the size asked for; the last one (the episode's end) is held for at least 1 s.
+#[test]
+fn apng_of_a_short_episode_has_the_expected_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ep.apng");
+    let (code, text) = render_short(&out, &["--fps", "25"]);
+    assert_eq!(code, Some(0), "{text}");
+    let dec = png::Decoder::new(std::fs::File::open(&out).unwrap());
+    let mut r = dec.read_info().unwrap();
+    let info = r.info();
+    assert_eq!((info.width, info.height), (160, 120));
+    assert_eq!(info.animation_control.map(|a| a.num_frames), Some(6));
+    let mut buf = vec![0; r.output_buffer_size()];
+    let mut delays = Vec::new();
+    let mut distinct = std::collections::HashSet::new();
+    for _ in 0..6 {
+        r.next_frame(&mut buf).unwrap();
+        let fc = r.info().frame_control.unwrap();
+        delays.push((fc.delay_num, fc.delay_den));
+        distinct.insert(buf.clone());
+    }
+    assert_eq!(delays[0], (40, 1000), "25 fps = 40 ms a frame");
+    assert_eq!(delays[5], (1000, 1000), "the last frame is held");
+    assert!(distinct.len() > 1, "every frame is the same");
+}
+
 /// eval's task and acting flags apply to render too: `--shaking`, `--goal-height`,
 /// `--epsilon` (ε = 1 acts at random, so its frames differ from the greedy ones), and a bad
 /// ε is refused with exit 2.

@@ -1,4 +1,5 @@
-//! Writing frames: animated GIF (`gif`), a PNG contact sheet (`png`), MP4 through ffmpeg.
+//! Writing frames: animated GIF (`gif`), animated PNG and a PNG contact sheet (`png`), MP4
+//! through ffmpeg.
 //! The output file is created when the sink is opened, so an unwritable path fails
 //! before anything is rendered.
 use super::RenderError;
@@ -14,6 +15,8 @@ pub enum Format {
     Gif,
     /// A contact sheet: a grid of frames spread evenly over the recording.
     Png,
+    /// An animated PNG (APNG): every frame, lossless.
+    Apng,
     Mp4,
 }
 
@@ -26,14 +29,19 @@ impl Format {
         match ext.as_str() {
             "gif" => Ok(Format::Gif),
             "png" => Ok(Format::Png),
+            "apng" => Ok(Format::Apng),
             "mp4" => Ok(Format::Mp4),
             _ => Err(RenderError::Output {
                 path: path.to_path_buf(),
-                message: "unknown extension: use .gif (animation), .png (contact sheet) or .mp4 (needs ffmpeg)".into(),
+                message: "unknown extension: use .gif (animation), .apng (lossless animation), .png (contact sheet) or .mp4 (needs ffmpeg)".into(),
             }),
         }
     }
 }
+
+/// Most frames an .apng holds: APNG states its frame count before the first frame, so
+/// the frames wait in memory (~0.5 MB each at 480x360) until the file is finished.
+pub const APNG_MAX_FRAMES: usize = 1000;
 
 /// Largest number of tiles on a contact sheet.
 pub const SHEET_TILES: usize = 12;
@@ -66,6 +74,14 @@ pub enum Sink {
         /// Every frame, at half size (a sheet shows at most SHEET_TILES of them).
         frames: Vec<RgbImage>,
     },
+    Apng {
+        path: PathBuf,
+        file: Option<File>,
+        /// Every frame, and whether it is held (an episode's last).
+        frames: Vec<(RgbImage, bool)>,
+        /// Frame delay in ms.
+        delay: u16,
+    },
     Mp4 {
         path: PathBuf,
         child: Child,
@@ -96,6 +112,12 @@ impl Sink {
                 path: path_buf,
                 file: Some(create(path)?),
                 frames: Vec::new(),
+            },
+            Format::Apng => Sink::Apng {
+                path: path_buf,
+                file: Some(create(path)?),
+                frames: Vec::new(),
+                delay: (1000.0 / fps).round().clamp(1.0, 65535.0) as u16,
             },
             Format::Mp4 => {
                 // Create the file first: an unwritable path is reported as such, not as an
@@ -153,6 +175,16 @@ impl Sink {
                 frames.push(half_size(img));
                 Ok(())
             }
+            Sink::Apng { path, frames, .. } => {
+                if frames.len() >= APNG_MAX_FRAMES {
+                    return Err(io_err(
+                        path,
+                        format!("an .apng holds at most {APNG_MAX_FRAMES} frames: render fewer (a larger --every, fewer --episodes) or use .gif or .mp4"),
+                    ));
+                }
+                frames.push((img.clone(), hold));
+                Ok(())
+            }
             Sink::Mp4 { path, child } => child
                 .stdin
                 .as_mut()
@@ -173,6 +205,12 @@ impl Sink {
                 let sheet = contact_sheet(&frames, SHEET_TILES, SHEET_COLUMNS);
                 write_png(file.expect("opened"), &path, &sheet)
             }
+            Sink::Apng {
+                path,
+                file,
+                frames,
+                delay,
+            } => write_apng(file.expect("opened"), &path, &frames, delay),
             Sink::Mp4 { path, mut child } => {
                 drop(child.stdin.take());
                 let status = child.wait().map_err(|e| io_err(&path, e))?;
@@ -183,6 +221,30 @@ impl Sink {
             }
         }
     }
+}
+
+/// Write `frames` as an animated PNG, `delay` ms each (a held frame at least 1 s), looping.
+fn write_apng(
+    file: File,
+    path: &Path,
+    frames: &[(RgbImage, bool)],
+    delay: u16,
+) -> Result<(), RenderError> {
+    let Some((first, _)) = frames.first() else {
+        return Err(io_err(path, "no frames to write"));
+    };
+    let mut enc = png::Encoder::new(BufWriter::new(file), first.width, first.height);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_animated(frames.len() as u32, 0)
+        .map_err(|e| io_err(path, e))?;
+    let mut w = enc.write_header().map_err(|e| io_err(path, e))?;
+    for (img, hold) in frames {
+        let ms = if *hold { delay.max(1000) } else { delay };
+        w.set_frame_delay(ms, 1000).map_err(|e| io_err(path, e))?;
+        w.write_image_data(&img.data).map_err(|e| io_err(path, e))?;
+    }
+    w.finish().map_err(|e| io_err(path, e))
 }
 
 /// Write one image as a PNG file.
