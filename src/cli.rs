@@ -276,13 +276,10 @@ pub struct SweepTrialArgs {
     pub checkpoints: PathBuf,
 }
 
+/// The task and acting flags `eval` and `render` share (each overrides the
+/// checkpoint's own task).
 #[derive(Debug, clap::Args)]
-pub struct EvalArgs {
-    pub checkpoint: PathBuf,
-    #[arg(long, default_value_t = 100)]
-    pub episodes: u64,
-    #[arg(long, default_value_t = 12345)]
-    pub seed: u64,
+pub struct TaskArgs {
     /// Override the object: a shape, or several separated by commas.
     #[arg(long)]
     pub object: Option<String>,
@@ -291,6 +288,7 @@ pub struct EvalArgs {
     pub start_height: Option<String>,
     #[arg(long)]
     pub goal_height: Option<f64>,
+    /// Override the episode's step limit.
     #[arg(long)]
     pub steps: Option<usize>,
     /// Shake the arm: x/y target noise of ±AMPLITUDE m per step once the object is above
@@ -312,6 +310,17 @@ pub struct EvalArgs {
     /// literature evaluates with 0.05); shows whether a greedy failure is a loop.
     #[arg(long, default_value_t = 0.0)]
     pub epsilon: f64,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct EvalArgs {
+    pub checkpoint: PathBuf,
+    #[arg(long, default_value_t = 100)]
+    pub episodes: u64,
+    #[arg(long, default_value_t = 12345)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub task: TaskArgs,
     /// Envs evaluated together.
     #[arg(long, default_value_t = 2)]
     pub envs: usize,
@@ -339,33 +348,8 @@ pub struct RenderArgs {
     pub episodes: u64,
     #[arg(long, default_value_t = 12345)]
     pub seed: u64,
-    /// Override the object: a shape, or several separated by commas.
-    #[arg(long)]
-    pub object: Option<String>,
-    /// Override the start height: a value or LO,HI.
-    #[arg(long)]
-    pub start_height: Option<String>,
-    /// Place the object uniformly within this radius (m) of its spot.
-    #[arg(long)]
-    pub placement_radius: Option<f64>,
-    /// Override the reward: lift_delta, height or all_distal_touch.
-    #[arg(long)]
-    pub reward: Option<String>,
-    /// Override the action mode: single or simultaneous.
-    #[arg(long)]
-    pub mode: Option<String>,
-    /// Override the episode's step limit.
-    #[arg(long)]
-    pub steps: Option<usize>,
-    #[arg(long)]
-    pub goal_height: Option<f64>,
-    /// Shake the arm: x/y target noise of ±AMPLITUDE m per step once the object is above
-    /// 0.1 m; success = 50 steps held above the goal.
-    #[arg(long)]
-    pub shaking: Option<f64>,
-    /// Act ε-greedily with this ε on every actuator instead of greedily.
-    #[arg(long, default_value_t = 0.0)]
-    pub epsilon: f64,
+    #[command(flatten)]
+    pub task: TaskArgs,
     /// Frames per second of the animation.
     #[arg(long, default_value_t = 25.0)]
     pub fps: f64,

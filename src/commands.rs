@@ -572,7 +572,6 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
         multi: None,
         job: false,
         slots: None,
-        slot_rank: 0,
     };
     if a.executor != "local" {
         return run_with_executor(a, &cur, &seeds, &opts);
@@ -623,10 +622,10 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
                 indicatif::ProgressDrawTarget::hidden()
             },
         );
+        let slots = crate::pipeline::runner::Slots::new(jobs);
         let per_seed = RunOptions {
             jobs,
             multi: Some(multi),
-            slots: Some(crate::pipeline::runner::Slots::new(jobs)),
             ..opts.clone()
         };
         // A dry run prints the seeds' plans one after another.
@@ -646,7 +645,7 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
                         run(
                             c,
                             &RunOptions {
-                                slot_rank: rank,
+                                slots: Some((slots.clone(), rank)),
                                 ..per_seed.clone()
                             },
                         )
@@ -1041,18 +1040,21 @@ struct TaskFlags {
     steps: Option<usize>,
     placement_radius: Option<f64>,
     shaking: Option<f64>,
+    /// ε on every actuator when acting (0 = greedy).
+    epsilon: f64,
 }
 
 impl TaskFlags {
-    /// Parse the string-valued flags (`--object`, `--start-height`, `--reward`, `--mode`).
-    fn parse(
-        object: Option<&str>,
-        start_height: Option<&str>,
-        reward: Option<&str>,
-        mode: Option<&str>,
-    ) -> anyhow::Result<TaskFlags> {
+    /// Parse and check `eval`'s and `render`'s task and acting flags.
+    fn parse(a: &crate::cli::TaskArgs) -> anyhow::Result<TaskFlags> {
+        if !(0.0..=1.0).contains(&a.epsilon) {
+            return Err(bad_input(format!(
+                "--epsilon {}: must be in [0, 1]",
+                a.epsilon
+            )));
+        }
         use crate::env::task::{ObjectChoice, ObjectSpec, Shape, ValueOrRange};
-        let object = match object {
+        let object = match &a.object {
             None => None,
             Some(s) => {
                 let mut v = Vec::new();
@@ -1072,7 +1074,7 @@ impl TaskFlags {
                 })
             }
         };
-        let start = match start_height {
+        let start = match &a.start_height {
             None => None,
             Some(s) => {
                 let parts: Vec<Result<f64, _>> =
@@ -1084,7 +1086,9 @@ impl TaskFlags {
                 }
             }
         };
-        let reward = reward
+        let reward = a
+            .reward
+            .as_deref()
             .map(|s| {
                 parse_choice(
                     "--reward",
@@ -1094,7 +1098,9 @@ impl TaskFlags {
                 )
             })
             .transpose()?;
-        let mode = mode
+        let mode = a
+            .mode
+            .as_deref()
             .map(|s| parse_choice("--mode", "mode", s, "single, simultaneous"))
             .transpose()?;
         Ok(TaskFlags {
@@ -1102,7 +1108,11 @@ impl TaskFlags {
             start,
             reward,
             mode,
-            ..Default::default()
+            goal_height: a.goal_height,
+            steps: a.steps,
+            placement_radius: a.placement_radius,
+            shaking: a.shaking,
+            epsilon: a.epsilon,
         })
     }
 
@@ -1134,27 +1144,8 @@ impl TaskFlags {
     }
 }
 
-/// `--epsilon` of eval and render.
-fn check_epsilon(e: f64) -> anyhow::Result<()> {
-    if !(0.0..=1.0).contains(&e) {
-        return Err(bad_input(format!("--epsilon {e}: must be in [0, 1]")));
-    }
-    Ok(())
-}
-
 fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
-    let flags = TaskFlags {
-        goal_height: a.goal_height,
-        steps: a.steps,
-        placement_radius: a.placement_radius,
-        shaking: a.shaking,
-        ..TaskFlags::parse(
-            a.object.as_deref(),
-            a.start_height.as_deref(),
-            a.reward.as_deref(),
-            a.mode.as_deref(),
-        )?
-    };
+    let flags = TaskFlags::parse(&a.task)?;
     if a.episodes == 0 {
         return Err(bad_input("--episodes 0: evaluate at least one episode"));
     }
@@ -1164,14 +1155,13 @@ fn eval(a: &EvalArgs) -> anyhow::Result<i32> {
             a.episodes
         )));
     }
-    check_epsilon(a.epsilon)?;
     let r = crate::pipeline::eval::evaluate(
         &a.checkpoint,
         None,
         |t| flags.apply(t),
         crate::pipeline::eval::Acting {
             mode: flags.mode,
-            epsilon: a.epsilon,
+            epsilon: flags.epsilon,
         },
         a.episodes,
         a.seed,
@@ -1210,7 +1200,7 @@ fn record_eval(a: &EvalArgs, flags: &TaskFlags, dir: &Path) -> anyhow::Result<()
         fps: 25.0,
         every: 2,
         camera: crate::render::CameraPreset::Front,
-        epsilon: a.epsilon,
+        epsilon: flags.epsilon,
     };
     let n = a.episodes.min(RECORD_EPISODES);
     record_episodes(p, opts, n, |i| dir.join(format!("episode_{i}.gif")), true)?;
@@ -1324,32 +1314,20 @@ fn render(a: &RenderArgs) -> anyhow::Result<i32> {
         .checkpoint
         .as_ref()
         .expect("clap requires CHECKPOINT or --model");
-    check_epsilon(a.epsilon)?;
-    let flags = TaskFlags {
-        goal_height: a.goal_height,
-        steps: a.steps,
-        placement_radius: a.placement_radius,
-        shaking: a.shaking,
-        ..TaskFlags::parse(
-            a.object.as_deref(),
-            a.start_height.as_deref(),
-            a.reward.as_deref(),
-            a.mode.as_deref(),
-        )?
-    };
+    let flags = TaskFlags::parse(&a.task)?;
     let p = crate::pipeline::eval::prepare(ckpt, None, |t| flags.apply(t), flags.mode, a.seed, 1)?;
     let opts = RecordOptions {
         size,
         fps: a.fps,
         every: a.every,
         camera,
-        epsilon: a.epsilon,
+        epsilon: flags.epsilon,
     };
     println!(
         "rendering {} {} episode(s) of {} (camera {}, every {} step(s))",
         a.episodes,
-        if a.epsilon > 0.0 {
-            format!("ε={}", a.epsilon)
+        if flags.epsilon > 0.0 {
+            format!("ε={}", flags.epsilon)
         } else {
             "greedy".into()
         },

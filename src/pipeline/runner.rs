@@ -66,11 +66,10 @@ pub struct RunOptions {
     /// machines. So no `.run.pid` guard over the folder, and only the selected stage's
     /// own stale temp files are removed (a PID from another machine means nothing here).
     pub job: bool,
-    /// Stage runs at once, shared with concurrent runs (the seeds of `run --seeds`): a
-    /// stage starts only when it gets one of these slots as well as one of `jobs`.
-    pub slots: Option<Arc<Slots>>,
-    /// This run's rank for `slots` (the seed's place in the list).
-    pub slot_rank: usize,
+    /// Stage runs at once, shared with concurrent runs (the seeds of `run --seeds`), and
+    /// this run's rank among them (its seed's place in the list): a stage starts only
+    /// when it gets one of these slots as well as one of `jobs`.
+    pub slots: Option<(Arc<Slots>, usize)>,
 }
 
 /// A counting semaphore over stage runs, shared by the concurrent `run` calls of a
@@ -502,8 +501,8 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
         loop {
             // Start every ready stage, up to `jobs` (and the shared slots).
             let mut starved = false;
-            if let Some(sl) = &opts.slots {
-                sl.leave(opts.slot_rank);
+            if let Some((sl, rank)) = &opts.slots {
+                sl.leave(*rank);
             }
             if error.is_none() && report.interrupted.is_none() && !STOP.load(Ordering::SeqCst) {
                 let mut i = 0;
@@ -533,7 +532,7 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
                         if opts
                             .slots
                             .as_ref()
-                            .is_some_and(|sl| !sl.try_take(opts.slot_rank))
+                            .is_some_and(|(sl, rank)| !sl.try_take(*rank))
                         {
                             starved = true;
                             break;
@@ -552,7 +551,7 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
                             .unwrap_or_else(|payload| {
                                 Err(anyhow::anyhow!("panicked: {}", panic_message(&*payload)))
                             });
-                            if let Some(sl) = &opts.slots {
+                            if let Some((sl, _)) = &opts.slots {
                                 sl.give();
                             }
                             let _ = tx.send((p.name.clone(), r));
@@ -567,8 +566,8 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
             let slot_wait = std::time::Duration::from_millis(200);
             if running == 0 {
                 match &opts.slots {
-                    Some(sl) if starved && !STOP.load(Ordering::SeqCst) => {
-                        sl.wait(opts.slot_rank, slot_wait);
+                    Some((sl, rank)) if starved && !STOP.load(Ordering::SeqCst) => {
+                        sl.wait(*rank, slot_wait);
                         continue;
                     }
                     _ => break,
@@ -616,8 +615,8 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
         }
     });
     overall.finish_and_clear();
-    if let Some(sl) = &opts.slots {
-        sl.leave(opts.slot_rank);
+    if let Some((sl, rank)) = &opts.slots {
+        sl.leave(*rank);
     }
     if let Some(e) = error {
         return Err(e);
@@ -1407,14 +1406,10 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         reached_at,
         // Without `eval`, the closing evaluation of the final network is the stage's
         // greedy success (no best.safetensors).
-        best.or_else(|| {
-            train
-                .eval
-                .is_none()
-                .then_some(())
-                .and(last_greedy)
-                .map(|g| (g, next))
-        }),
+        match (&train.eval, best) {
+            (None, _) => last_greedy.map(|g| (g, next)),
+            (Some(_), b) => b,
+        },
         best_hash,
     )?;
     let secs = t0.elapsed().as_secs_f64();

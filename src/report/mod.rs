@@ -171,7 +171,8 @@ pub fn markdown(cur: &Curriculum, reports: &[StageReport]) -> String {
         // A stage with no target (a measured one, or a graft) has no episodes to target;
         // a stage no seed finished has no time.
         let targeted = r.seeds.iter().any(|x| x.has_target);
-        let dash = || "-".to_string();
+        let timed = r.finished > 0;
+        let or_dash = |shown: bool, v: String| if shown { v } else { "-".to_string() };
         s.push_str(&format!(
             "| {} | {}/{} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.stage,
@@ -182,28 +183,12 @@ pub fn markdown(cur: &Curriculum, reports: &[StageReport]) -> String {
             } else {
                 "no target".into()
             },
-            if targeted {
-                r.episodes_median.show(0)
-            } else {
-                dash()
-            },
-            if targeted {
-                r.episodes_iqm.show(0)
-            } else {
-                dash()
-            },
+            or_dash(targeted, r.episodes_median.show(0)),
+            or_dash(targeted, r.episodes_iqm.show(0)),
             r.greedy_mean.show(2),
             r.greedy_iqm.show(2),
-            if r.finished > 0 {
-                format!("{:.0} s", r.seconds_mean)
-            } else {
-                dash()
-            },
-            if r.finished > 0 {
-                format!("{:.0}", r.steps_per_second)
-            } else {
-                dash()
-            },
+            or_dash(timed, format!("{:.0} s", r.seconds_mean)),
+            or_dash(timed, format!("{:.0}", r.steps_per_second)),
         ));
     }
     s.push_str("\nA seed that never reached the target counts at its budget. CIs: percentile bootstrap over seeds, 2000 resamples.\n");
