@@ -26,6 +26,18 @@ fn errors_name_the_key() {
     check("hidden: [1024, 0]", "agent.hidden[1]: must be > 0");
     check("hidden: []", "agent.hidden:");
     check(
+        "lr_decay: {to: 0, over_episodes: 10}",
+        "agent.lr_decay.to: must be > 0 (got 0)",
+    );
+    check(
+        "lr_decay: {to: .nan, over_episodes: 10}",
+        "agent.lr_decay.to: must be > 0 (got NaN)",
+    );
+    check(
+        "lr_decay: {to: 1e-5, over_episodes: 0}",
+        "agent.lr_decay.over_episodes: must be >= 1",
+    );
+    check(
         "epsilon: {start: 1.5}",
         "agent.epsilon.start: must be in [0, 1] (got 1.5)",
     );
@@ -119,4 +131,28 @@ fn partial_maps_merge_with_defaults() {
     // round trip
     let back: AgentConfig = serde_yaml::from_str(&serde_yaml::to_string(&c).unwrap()).unwrap();
     assert_eq!(back, c);
+}
+
+#[test]
+fn lr_decay_falls_linearly_then_holds_and_reaches_adam() {
+    let cfg: AgentConfig =
+        serde_yaml::from_str("lr: 0.0001\nlr_decay: {to: 0.00002, over_episodes: 100}").unwrap();
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+    assert!(close(cfg.lr_at(0), 1e-4));
+    assert!(close(cfg.lr_at(50), 6e-5));
+    assert!(close(cfg.lr_at(100), 2e-5));
+    assert!(close(cfg.lr_at(5000), 2e-5));
+    let plain = AgentConfig {
+        lr: 3e-4,
+        ..Default::default()
+    };
+    assert!(close(plain.lr_at(5000), 3e-4));
+    let layout = ToyEnv::lift().layout().clone();
+    let mut agent = curriculum::agent::Agent::new(cfg, layout, 1).unwrap();
+    agent.schedule_lr(75);
+    assert!(close(agent.adam().cfg.lr, 4e-5));
+    // Absent from a config without it, so older fingerprints stay as they were.
+    let y = serde_yaml::to_string(&plain).unwrap();
+    assert!(!y.contains("lr_decay"), "{y}");
+    assert!(serde_yaml::from_str::<AgentConfig>("lr_decay: {to: 1e-5, over: 3}").is_err());
 }

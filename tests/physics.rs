@@ -395,6 +395,38 @@ fn objects_taken_in_turn_cover_every_shape_equally_and_reseeding_goes_back_to_ra
 }
 
 #[test]
+fn an_evaluation_taking_objects_in_turn_plays_each_exactly_its_share_whichever_env_is_faster() {
+    // Two envs whose episodes differ in length 1:2: a free env taking the next episode
+    // would give the fast one most of them, and its objects more than their share.
+    let task = |steps| Task {
+        object: ObjectChoice::Many(Shape::ALL.iter().map(|s| ObjectSpec::Shape(*s)).collect()),
+        steps,
+        ..Task::default()
+    };
+    let n = Shape::ALL.len() as u64;
+    let mut envs = vec![
+        env("mpl", &["thumb", "index"], &task(5), 3),
+        env("mpl", &["thumb", "index"], &task(10), 4),
+    ];
+    for (i, e) in envs.iter_mut().enumerate() {
+        e.take_variants_in_turn(i, 2);
+    }
+    let layout = envs[0].layout().clone();
+    let cfg = curriculum::agent::AgentConfig {
+        hidden: vec![16],
+        ..Default::default()
+    };
+    let mut agent = curriculum::agent::Agent::new(cfg, layout, 1).unwrap();
+    let sum =
+        curriculum::agent::train::evaluate_eps(&mut agent, &mut envs, 4 * n, 1, 0.0, None).unwrap();
+    assert_eq!(sum.episodes, 4 * n);
+    assert_eq!(sum.per_label.len() as u64, n, "{:?}", sum.per_label.keys());
+    for (label, l) in &sum.per_label {
+        assert_eq!(l.episodes, 4, "{label}: {:?}", sum.per_label);
+    }
+}
+
+#[test]
 fn missing_and_malformed_xml_give_clear_errors() {
     let e = Model::from_xml_path("models/does_not_exist.xml").unwrap_err();
     assert!(matches!(e, MjError::MissingFile { .. }));

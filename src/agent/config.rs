@@ -93,6 +93,15 @@ pub struct EpsilonOverride {
     pub over_episodes: Option<u64>,
 }
 
+/// `agent.lr_decay`: a linear fall of the learning rate over a stage's episodes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LrDecay {
+    /// The learning rate reached at `over_episodes` and held after it.
+    pub to: f64,
+    pub over_episodes: u64,
+}
+
 /// `agent.epsilon`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -156,6 +165,10 @@ pub struct AgentConfig {
     pub hidden: Vec<usize>,
     /// Adam learning rate.
     pub lr: f64,
+    /// Lower the learning rate linearly from `lr` to `to` over the stage's first
+    /// `over_episodes` episodes, then hold it (absent: `lr` throughout).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lr_decay: Option<LrDecay>,
     pub adam_beta1: f64,
     pub adam_beta2: f64,
     pub adam_eps: f64,
@@ -194,6 +207,7 @@ impl Default for AgentConfig {
         AgentConfig {
             hidden: vec![1024, 512],
             lr: 1e-4,
+            lr_decay: None,
             adam_beta1: adam.beta1,
             adam_beta2: adam.beta2,
             adam_eps: adam.eps,
@@ -275,6 +289,17 @@ fn check_schedule(path: &str, s: &EpsilonSchedule, fields: &[&str]) -> Result<()
 }
 
 impl AgentConfig {
+    /// The learning rate for (0-based) stage `episode`: `lr`, or on `lr_decay`'s line.
+    pub fn lr_at(&self, episode: u64) -> f64 {
+        match &self.lr_decay {
+            None => self.lr,
+            Some(d) => {
+                let f = (episode as f64 / d.over_episodes as f64).min(1.0);
+                self.lr + (d.to - self.lr) * f
+            }
+        }
+    }
+
     pub fn adam(&self) -> AdamConfig {
         AdamConfig {
             lr: self.lr,
@@ -383,6 +408,20 @@ impl AgentConfig {
                 format!("{p}.lr"),
                 format!("must be > 0 (got {})", self.lr),
             ));
+        }
+        if let Some(d) = &self.lr_decay {
+            if !(d.to > 0.0 && d.to.is_finite()) {
+                return Err(err(
+                    format!("{p}.lr_decay.to"),
+                    format!("must be > 0 (got {})", d.to),
+                ));
+            }
+            if d.over_episodes == 0 {
+                return Err(err(
+                    format!("{p}.lr_decay.over_episodes"),
+                    "must be >= 1 (got 0)",
+                ));
+            }
         }
         for (k, v) in [
             ("adam_beta1", self.adam_beta1),

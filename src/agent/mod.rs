@@ -25,7 +25,7 @@ pub mod train;
 
 pub use config::{
     ActionMode, ActuatorEpsilon, AgentConfig, ConfigError, Decay, EpsilonConfig, EpsilonOverride,
-    EpsilonSchedule,
+    EpsilonSchedule, LrDecay,
 };
 pub use train::{
     evaluate, train, Control, EpisodeMetrics, EvalSummary, TrainOptions, TrainSummary,
@@ -286,6 +286,11 @@ impl Agent {
         t.extend(self.target.export_named("target"));
         t.extend(self.adam.export_named());
         t
+    }
+
+    /// Set Adam's learning rate for (0-based) stage `episode` (`agent.lr_decay`).
+    pub fn schedule_lr(&mut self, episode: u64) {
+        self.adam.cfg.lr = self.cfg.lr_at(episode);
     }
 
     /// Per-actuator ε at (0-based) `episode`.

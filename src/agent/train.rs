@@ -116,6 +116,7 @@ pub fn train_with_stop<E: Env>(
         for i in 0..k {
             if next_ep < opts.end_episode {
                 pool.reset(i, &mut obs[i * n_in..(i + 1) * n_in])?;
+                agent.schedule_lr(next_ep);
                 running[i] = Some(start(agent, next_ep));
                 next_ep += 1;
             }
@@ -205,6 +206,7 @@ pub fn train_with_stop<E: Env>(
                     }
                     if next_ep < opts.end_episode {
                         pool.reset(i, &mut obs[i * n_in..(i + 1) * n_in])?;
+                        agent.schedule_lr(next_ep);
                         running[i] = Some(start(agent, next_ep));
                         next_ep += 1;
                     }
@@ -275,6 +277,17 @@ pub fn evaluate_eps<E: Env>(
     // Every env's per-actuator ε (only read when ε > 0; k rows cover any active subset).
     let eps = vec![vec![epsilon; agent.layout().n_actuators()]; k];
     let n_in = agent.layout().n_inputs();
+    // Envs taking their variants in turn each play a fixed share of the episodes (env i
+    // the i-th of k near-equal parts), so the variants' counts do not depend on which env
+    // finishes first; otherwise a free env takes the next episode.
+    let in_turn = envs.iter().any(|e| e.variants_in_turn());
+    let share = |i: usize| {
+        let k = k as u64;
+        episodes / k + u64::from((i as u64) < episodes % k)
+    };
+    let mut left: Vec<u64> = (0..k)
+        .map(|i| if in_turn { share(i) } else { u64::MAX })
+        .collect();
     crate::env::pool::with_pool(envs, n_in, threads, |pool| {
         let mut obs = vec![0f32; k * n_in];
         let mut next = vec![0f32; k * n_in];
@@ -293,10 +306,11 @@ pub fn evaluate_eps<E: Env>(
         };
         let (mut rew, mut len) = (0.0, 0u64);
         for (i, run) in running.iter_mut().enumerate() {
-            if started < episodes {
+            if started < episodes && left[i] > 0 {
                 let label = pool.reset(i, &mut obs[i * n_in..(i + 1) * n_in])?;
                 *run = Some((0.0, 0, label.unwrap_or_default()));
                 started += 1;
+                left[i] -= 1;
             }
         }
         loop {
@@ -329,10 +343,11 @@ pub fn evaluate_eps<E: Env>(
                     let l = sum.per_label.entry(label).or_default();
                     l.episodes += 1;
                     l.successes += out.success as u64;
-                    if started < episodes {
+                    if started < episodes && left[i] > 0 {
                         let label = pool.reset(i, &mut obs[i * n_in..(i + 1) * n_in])?;
                         running[i] = Some((0.0, 0, label.unwrap_or_default()));
                         started += 1;
+                        left[i] -= 1;
                     }
                 }
             }

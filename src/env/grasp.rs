@@ -538,6 +538,10 @@ impl Env for GraspEnv {
     fn take_variants_in_turn(&mut self, i: usize, k: usize) {
         self.in_turn = Some(i * self.objects.len() / k.max(1));
     }
+
+    fn variants_in_turn(&self) -> bool {
+        self.in_turn.is_some()
+    }
 }
 
 /// Name of the output that applies `op` to `actuator` (scripted controllers).

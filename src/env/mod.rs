@@ -59,7 +59,13 @@ pub trait Env: Send {
         None
     }
     /// Take the variants (objects) in turn instead of at random, starting at the `i`-th of
-    /// `k` equal parts of the list, until the next `seed`: `k` envs evaluated together then
-    /// play every variant equally often, within one episode per env. No-op by default.
+    /// `k` equal parts of the list, until the next `seed`. `k` envs evaluated together then
+    /// each play a fixed share of the episodes (see `train::evaluate_eps`), so every variant
+    /// is played equally often when the shares are multiples of the variant count. No-op
+    /// by default.
     fn take_variants_in_turn(&mut self, _i: usize, _k: usize) {}
+    /// Whether `take_variants_in_turn` is in force.
+    fn variants_in_turn(&self) -> bool {
+        false
+    }
 }

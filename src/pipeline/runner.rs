@@ -280,9 +280,11 @@ pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<
         });
         // Session 6: a `per_object` evaluation takes the objects in turn (it drew them at
         // random before), so its stages ran another evaluation and their best differs.
+        // Session 7: each evaluation env plays a fixed share of the episodes, so every
+        // object gets exactly its share (`"equal_shares"`; `true` was session 6's split).
         if matches!(&s.kind, StageKind::Train { train, .. } if train.eval.as_ref().is_some_and(|e| e.per_object))
         {
-            fp["per_object_in_turn"] = true.into();
+            fp["per_object_in_turn"] = "equal_shares".into();
         }
         let fingerprint = sha(&fp);
         fps.insert(name.clone(), fingerprint.clone());
