@@ -169,3 +169,42 @@ fn inputs_that_used_to_crash_a_stage_are_refused_by_validate() {
         assert!(!Path::new(&ck).exists(), "{name}: nothing written");
     }
 }
+
+#[test]
+fn a_reader_that_goes_away_ends_a_printing_command_quietly() {
+    // `run --dry-run` over 400 seeds prints ~200 kB, more than a pipe holds, into a pipe
+    // whose reader is closed: `curriculum ... | head` must not panic.
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_curriculum"))
+        .args([
+            "run",
+            "curricula/mpl_two_to_three.yaml",
+            "--dry-run",
+            "--seeds",
+            "1-400",
+        ])
+        .arg("--checkpoints")
+        .arg(dir.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let t0 = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "hung on a closed pipe"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    use std::os::unix::process::ExitStatusExt;
+    assert!(
+        o.status.success() || o.status.signal() == Some(13),
+        "{:?}: {err}",
+        o.status
+    );
+}
