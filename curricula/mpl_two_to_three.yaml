@@ -1,5 +1,4 @@
-# Two fingers to three (the study's E8 -> E9 -> E10 -> E13 -> E14 -> E15; E10 in two
-# stages, round shapes then all four), in
+# Two fingers to three (the study's E8 -> E9 -> E10 -> E13 -> E14 -> E15), in
 # SIMULTANEOUS action mode (the study's other contribution: one argmax per actuator, all
 # applied every step; it learned as well as single mode, E5):
 #   thumb + index lift the cube, then from random heights, then new shapes; graft the
@@ -49,22 +48,16 @@ stages:
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
     # The issue's target, 90% (95% here until session 5; seed 2 peaked at 90% and never made it).
     train: {episodes: 2000, eval: {every: 50, episodes: 40}, until: {greedy_success: 0.9}, checkpoint_every: 50}
-  # Round shapes first (session 7): the E9 net of some seeds lifts the sphere in 3% of
-  # episodes, and a mixed stage spends three quarters of its episodes on what it already
-  # holds. Both E10 stages lower the learning rate from 5e-5 to 1e-5 over 800 episodes:
-  # their greedy evaluations swung by 50 points between neighbours at a fixed rate.
-  e10a_round:
-    from: e9_random_height
-    task: {start_height: [0.1, 0.3], object: [sphere, ellipsoid]}
-    agent: {lr_decay: {to: 0.00001, over_episodes: 800}, replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
-    # 20 episodes per shape, taken in turn; scored by the worse shape.
-    train: {episodes: 1000, eval: {every: 50, episodes: 40, per_object: true}, until: {greedy_success: 0.9}, checkpoint_every: 50}
   e10_shapes:
-    from: e10a_round
+    from: e9_random_height
     task: {start_height: [0.1, 0.3], object: [cube, sphere, ellipsoid, cuboid]}
-    agent: {lr_decay: {to: 0.00001, over_episodes: 800}, replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
-    # Scored by the worst shape, 20 episodes each (the objects are taken in turn): 18/20
-    # on every shape is the target.
+    # The learning rate falls from 5e-5 to 2e-5 over the first 1000 episodes (session 7):
+    # at a fixed rate the worst-shape evaluation swung by 50 points between neighbours,
+    # and seeds 1 and 2 collapsed after reaching 60-75%.
+    agent: {lr_decay: {to: 0.00002, over_episodes: 1000}, replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
+    # Scored by the worst shape, 20 episodes each (the objects are taken in turn, each
+    # evaluation env a fixed share): 18/20 on every shape is the target. No seed has yet
+    # recovered after a collapse past episode 1000 (docs/results.md), hence 1500 episodes.
     train: {episodes: 1500, eval: {every: 50, episodes: 80, per_object: true}, until: {greedy_success: 0.9}, checkpoint_every: 50}
   e13_add_middle:
     graft: {from: e10_shapes, add: [middle_finger], init: copy}
