@@ -623,6 +623,9 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
             },
         );
         let slots = crate::pipeline::runner::Slots::new(jobs);
+        if !a.dry_run {
+            slots.expect(0..curs.len());
+        }
         let per_seed = RunOptions {
             jobs,
             multi: Some(multi),
@@ -639,6 +642,7 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
                         break;
                     };
                     if crate::pipeline::runner::STOP.load(std::sync::atomic::Ordering::SeqCst) {
+                        slots.leave(rank);
                         break;
                     }
                     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
@@ -651,6 +655,8 @@ fn run_curriculum(a: &RunArgs) -> anyhow::Result<i32> {
                         )
                     }))
                     .unwrap_or_else(|_| Err(anyhow::anyhow!("the run panicked")));
+                    // However the run ended (an error before it asked for a slot too).
+                    slots.leave(rank);
                     results
                         .lock()
                         .expect("results")

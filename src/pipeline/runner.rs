@@ -105,8 +105,15 @@ impl Slots {
         }
     }
 
+    /// Count `ranks` as waiting before their runs start, so the first slots go to the
+    /// lowest ranks and not to whichever run finished planning first. Every such rank must
+    /// `leave` once its run ends, whether or not it took a slot.
+    pub fn expect(&self, ranks: impl IntoIterator<Item = usize>) {
+        self.state.lock().expect("slots").1.extend(ranks);
+    }
+
     /// The run of `rank` waits for no slot (it looks again, or it ended).
-    fn leave(&self, rank: usize) {
+    pub fn leave(&self, rank: usize) {
         if self.state.lock().expect("slots").1.remove(&rank) {
             self.freed.notify_all();
         }
@@ -1559,5 +1566,23 @@ mod tests {
         sl.leave(2);
         assert!(sl.try_take(3), "no one waits any more");
         assert!(!sl.try_take(3), "one slot only");
+    }
+
+    #[test]
+    fn expected_ranks_come_first_even_before_they_ask() {
+        let sl = Slots::new(2);
+        sl.expect(0..4);
+        assert!(
+            !sl.try_take(3),
+            "ranks 0-2 have not asked yet but come first"
+        );
+        assert!(!sl.try_take(1), "rank 0 comes first");
+        sl.leave(0); // rank 0 ended with nothing to run
+        assert!(sl.try_take(1));
+        assert!(!sl.try_take(3), "rank 2 still comes first");
+        assert!(sl.try_take(2));
+        assert!(!sl.try_take(3), "both slots taken");
+        sl.give();
+        assert!(sl.try_take(3));
     }
 }
