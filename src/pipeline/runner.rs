@@ -510,9 +510,6 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
         loop {
             // Start every ready stage, up to `jobs` (and the shared slots).
             let mut starved = false;
-            if let Some((sl, rank)) = &opts.slots {
-                sl.leave(*rank);
-            }
             if error.is_none() && report.interrupted.is_none() && !STOP.load(Ordering::SeqCst) {
                 let mut i = 0;
                 while i < pending.len() && running < jobs {
@@ -568,6 +565,14 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
                     } else {
                         i += 1;
                     }
+                }
+            }
+            // This run waits for a slot only while a ready stage of it found none (it stays
+            // counted from its failed `try_take` until it takes one, so no higher rank can
+            // slip in between).
+            if let Some((sl, rank)) = &opts.slots {
+                if !starved {
+                    sl.leave(*rank);
                 }
             }
             // A ready stage waiting for a slot another seed's run holds: wait for one,
@@ -1584,5 +1589,16 @@ mod tests {
         assert!(!sl.try_take(3), "both slots taken");
         sl.give();
         assert!(sl.try_take(3));
+    }
+
+    #[test]
+    fn a_rank_that_found_no_slot_keeps_its_place_until_it_takes_one() {
+        let sl = Slots::new(1);
+        sl.expect(0..3);
+        assert!(!sl.try_take(1), "rank 0 comes first");
+        assert!(sl.try_take(0));
+        sl.give();
+        assert!(!sl.try_take(2), "rank 1 asked before and still waits");
+        assert!(sl.try_take(1));
     }
 }
