@@ -51,10 +51,10 @@ stages:
   e10_shapes:
     from: e9_random_height
     task: {start_height: [0.1, 0.3], object: [cube, sphere, ellipsoid, cuboid]}
-    # The learning rate falls from 5e-5 to 2e-5 over the first 1000 episodes (session 7):
-    # at a fixed rate the worst-shape evaluation swung by 50 points between neighbours,
-    # and seeds 1 and 2 collapsed after reaching 60-75%.
-    agent: {lr_decay: {to: 0.00002, over_episodes: 1000}, replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
+    # A fixed learning rate: lowering it (`lr_decay`, 5e-5 -> 2e-5 over 1000 episodes)
+    # and a round-shapes-first stage were tried in session 7 and did worse on seed 1
+    # (docs/results.md, "Session 7").
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
     # Scored by the worst shape, 20 episodes each (the objects are taken in turn, each
     # evaluation env a fixed share): 18/20 on every shape is the target. No seed has yet
     # recovered after a collapse past episode 1000 (docs/results.md), hence 1500 episodes.
