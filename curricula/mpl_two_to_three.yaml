@@ -18,7 +18,8 @@
 # object on every up-tick), Polyak-averaged targets (target_tau 0.005), lr 5e-5 and batch
 # 128. With them E10 met 90% on every shape on seeds 1, 3 and 4 of five (session 6; seeds
 # 2 and 5 peaked at 75%); with session 4's settings (hard target copies, lr 1e-4, batch
-# 64, the step rule) it never passed 64.7%.
+# 64, the step rule) it never passed 64.7%. Session 7's exact 20 episodes per shape score
+# seed 1's best E10 net at 85% (sphere 17/20): the chain stops there (docs/results.md).
 name: mpl_two_to_three
 hand: mpl
 seed: 1
