@@ -68,7 +68,8 @@ pub struct RunOptions {
     pub job: bool,
     /// Stage runs at once, shared with concurrent runs (the seeds of `run --seeds`), and
     /// this run's rank among them (its seed's place in the list): a stage starts only
-    /// when it gets one of these slots as well as one of `jobs`.
+    /// when it gets one of these slots as well as one of `jobs`. The caller `leave`s the
+    /// rank when the run returns, however it ends (see `Slots::expect`).
     pub slots: Option<(Arc<Slots>, usize)>,
 }
 
@@ -629,9 +630,6 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
         }
     });
     overall.finish_and_clear();
-    if let Some((sl, rank)) = &opts.slots {
-        sl.leave(*rank);
-    }
     if let Some(e) = error {
         return Err(e);
     }
