@@ -280,7 +280,8 @@ pub struct SweepTrialArgs {
 /// checkpoint's own task).
 #[derive(Debug, clap::Args)]
 pub struct TaskArgs {
-    /// Override the object: a shape, or several separated by commas.
+    /// Override the object: a shape, or several separated by commas; a size (m) follows a
+    /// colon, its values joined by `x` (`sphere:0.032`, `ellipsoid:0.036x0.03x0.028`).
     #[arg(long)]
     pub object: Option<String>,
     /// Override the start height: a value or LO,HI.

@@ -1065,13 +1065,35 @@ impl TaskFlags {
             Some(s) => {
                 let mut v = Vec::new();
                 for part in s.split(',') {
+                    let (name, size) = match part.split_once(':') {
+                        None => (part, None),
+                        Some((name, size)) => (name, Some(size)),
+                    };
                     let shape: Shape = parse_choice(
                         "--object",
                         "shape",
-                        part,
+                        name,
                         "sphere, cube, ellipsoid, cuboid, cylinder",
                     )?;
-                    v.push(ObjectSpec::Shape(shape));
+                    match size {
+                        None => v.push(ObjectSpec::Shape(shape)),
+                        Some(size) => {
+                            let size = size
+                                .split('x')
+                                .map(|p| p.trim().parse::<f64>())
+                                .collect::<Result<Vec<f64>, _>>()
+                                .map_err(|_| {
+                                    bad_input(format!(
+                                        "--object `{part}`: a size is metres joined by `x`, e.g. `sphere:0.032`"
+                                    ))
+                                })?;
+                            v.push(ObjectSpec::Sized {
+                                shape,
+                                size: Some(size),
+                                density: None,
+                            });
+                        }
+                    }
                 }
                 Some(if v.len() == 1 {
                     ObjectChoice::One(v.remove(0))

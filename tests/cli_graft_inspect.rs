@@ -192,6 +192,12 @@ fn eval_overrides_are_checked_and_shown() {
         ),
         (vec!["--mode", "both"], "--mode: unknown mode `both`"),
         (vec!["--epsilon", "1.5"], "--epsilon 1.5: must be in [0, 1]"),
+        (
+            vec!["--object", "sphere:0.03xbig"],
+            "--object `sphere:0.03xbig`: a size is metres",
+        ),
+        (vec!["--object", "sphere:-0.03"], "task.object.size"),
+        (vec!["--object", "ellipsoid:0.03"], "task.object"),
     ] {
         let (code, out, err) = run(bin().arg("eval").arg(&src).args(&args));
         assert_eq!(code, 2, "{args:?}: {out}{err}");
@@ -217,4 +223,23 @@ fn eval_overrides_are_checked_and_shown() {
     assert_eq!(v["epsilon"], 0.05);
     assert_eq!(v["task"]["reward"], "all_distal_touch");
     assert_eq!(v["episodes"], 2);
+    // A sized object override reaches the task, and the report counts it by its label.
+    let (code, out, err) = run(bin().arg("eval").arg(&src).args([
+        "--episodes",
+        "2",
+        "--steps",
+        "5",
+        "--object",
+        "cube,sphere:0.032",
+        "--json",
+    ]));
+    assert_eq!(code, 0, "{out}{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let objects = v["task"]["object"].to_string();
+    assert!(objects.contains("0.032"), "{objects}");
+    let per = v["per_object"].as_object().unwrap();
+    assert!(
+        per.keys().all(|k| k == "cube" || k == "sphere[0.032]"),
+        "{per:?}"
+    );
 }
