@@ -1,8 +1,10 @@
-//! The scripted survey (issue 10): on the MPL, every default shape x every start height of
-//! the study's range x (thumb + index, thumb + index + middle) is lifted above the goal by
+//! The scripted survey (issue 10): on the MPL, every default shape (and every sized object
+//! the headline curriculum's stages use, read from curricula/mpl_two_to_three.yaml) x every
+//! start height of the study's range x (thumb + index, thumb + index + middle) is lifted above the goal by
 //! the env's own discrete actions through `GraspEnv::step` and the task's own reward
 //! (success flag): descend with `A_arm_z:-`, close with `+` ops, lift with `A_arm_z:+`.
-//! A cell may need its own grasp height, close order or closing steps: each cell searches
+//! A cell may need its own grasp height (reached by moving the arm down, or up from a low
+//! start), close order or closing steps: each cell searches
 //! a small list of settings and the test prints which one lifted (docs/results.md quotes
 //! the grid). The three-finger cells must also lift under `all_distal_touch` (all three
 //! fingertips touching when the object passes the goal):
@@ -11,6 +13,7 @@ mod common;
 use common::{env, three_distal};
 use curriculum::env::task::{ObjectChoice, ObjectSpec, RewardKind, Shape, ValueOrRange};
 use curriculum::env::{Env, GraspEnv, Task};
+use curriculum::pipeline::spec::{self, StageKind};
 
 const HEIGHTS: [f64; 5] = [0.10, 0.15, 0.20, 0.25, 0.30];
 const SHAPES: [Shape; 4] = [Shape::Sphere, Shape::Cube, Shape::Ellipsoid, Shape::Cuboid];
@@ -42,6 +45,25 @@ impl Setting {
     }
 }
 
+/// The four default shapes, then every other object a stage of the headline curriculum
+/// trains on (E10's sizes), each once.
+fn objects() -> Vec<ObjectSpec> {
+    let mut v: Vec<ObjectSpec> = SHAPES.iter().map(|s| ObjectSpec::Shape(*s)).collect();
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("curricula/mpl_two_to_three.yaml");
+    let cur = spec::load(&path).expect("the headline curriculum loads");
+    for st in &cur.stages {
+        if let StageKind::Train { task, .. } = &st.kind {
+            for o in task.object.options() {
+                if !v.contains(&o) {
+                    v.push(o);
+                }
+            }
+        }
+    }
+    v
+}
+
 /// Runs one episode of the setting; returns (success, object z, distal touch at the end).
 fn attempt(e: &mut GraspEnv, start: f64, s: &Setting) -> (bool, f64, Vec<f64>) {
     let l = e.layout().clone();
@@ -52,13 +74,19 @@ fn attempt(e: &mut GraspEnv, start: f64, s: &Setting) -> (bool, f64, Vec<f64>) {
         .iter()
         .map(|n| l.output_index(n).expect("output exists"))
         .collect();
-    let descend = ((start - s.grasp_height) / 0.01).round().max(0.0) as usize;
+    // Arm steps to the grasp height: down, or up when the grasp is above the start.
+    let arm_steps = ((start - s.grasp_height) / 0.01).round() as i64;
+    let (descend, approach) = if arm_steps >= 0 {
+        (arm_steps as usize, down)
+    } else {
+        ((-arm_steps) as usize, up)
+    };
     let mut obs = vec![0.0; l.n_inputs()];
     e.reset(&mut obs).expect("reset");
     let total = descend + s.close_steps + LIFT_STEPS;
     for t in 0..total {
         let a = if t < descend {
-            down
+            approach
         } else if t < descend + s.close_steps {
             close[(t - descend) % close.len()]
         } else {
@@ -72,9 +100,9 @@ fn attempt(e: &mut GraspEnv, start: f64, s: &Setting) -> (bool, f64, Vec<f64>) {
     (false, e.object_pos()[2], three_distal(e))
 }
 
-fn task(shape: Shape, start: f64, reward: RewardKind) -> Task {
+fn task(object: &ObjectSpec, start: f64, reward: RewardKind) -> Task {
     Task {
-        object: ObjectChoice::One(ObjectSpec::Shape(shape)),
+        object: ObjectChoice::One(object.clone()),
         start_height: ValueOrRange::Value(start),
         goal_height: 0.25,
         steps: 500,
@@ -110,7 +138,7 @@ fn settings(three: bool) -> Vec<Setting> {
     };
     let mut v = Vec::new();
     for &close in close {
-        for grasp_height in [0.10, 0.09, 0.11] {
+        for grasp_height in [0.10, 0.09, 0.11, 0.12] {
             for close_steps in [30, 20, 45] {
                 v.push(Setting {
                     grasp_height,
@@ -125,12 +153,12 @@ fn settings(three: bool) -> Vec<Setting> {
 
 /// The first setting that lifts the cell, if any (with the last failure's object z).
 fn search(
-    shape: Shape,
+    object: &ObjectSpec,
     start: f64,
     fingers: &[&str],
     reward: RewardKind,
 ) -> Result<Setting, String> {
-    let t = task(shape, start, reward);
+    let t = task(object, start, reward);
     let mut e = env("mpl", fingers, &t, 7);
     let mut last = String::new();
     for s in settings(fingers.len() == 3) {
@@ -151,7 +179,7 @@ fn scripted_pinch_lifts_every_shape_from_every_start_height() {
     let mut failures = Vec::new();
     println!("| shape | start | thumb+index (lift) | thumb+index+middle (lift) | thumb+index+middle (all_distal_touch) |");
     println!("|---|---|---|---|---|");
-    for shape in SHAPES {
+    for object in objects() {
         for start in HEIGHTS {
             let mut cells = Vec::new();
             for (fingers, reward, required) in [
@@ -159,17 +187,21 @@ fn scripted_pinch_lifts_every_shape_from_every_start_height() {
                 (&THREE[..], RewardKind::LiftDelta, true),
                 (&THREE[..], RewardKind::AllDistalTouch, true),
             ] {
-                match search(shape, start, fingers, reward) {
+                match search(&object, start, fingers, reward) {
                     Ok(s) => cells.push(s.label()),
                     Err(why) => {
                         cells.push(format!("FAILED ({why})"));
                         if required {
-                            failures.push(format!("{} {start} {fingers:?}", shape.name()));
+                            failures.push(format!("{} {start} {fingers:?}", object.label()));
                         }
                     }
                 }
             }
-            println!("| {} | {start:.2} | {} |", shape.name(), cells.join(" | "));
+            println!(
+                "| {} | {start:.2} | {} |",
+                object.label(),
+                cells.join(" | ")
+            );
         }
     }
     assert!(failures.is_empty(), "cells not lifted: {failures:?}");
@@ -185,10 +217,10 @@ fn scripted_pinch_lifts_every_shape_from_every_start_height() {
 fn simultaneous_squeeze_past_contact_holds_every_shape() {
     let mut failures = Vec::new();
     for close in [12, 20] {
-        for shape in SHAPES {
+        for object in objects() {
             let mut lifted = 0;
             for start in HEIGHTS {
-                let t = task(shape, start, RewardKind::LiftDelta);
+                let t = task(&object, start, RewardKind::LiftDelta);
                 let mut e = env("mpl", &TWO, &t, 7);
                 let l = e.layout().clone();
                 let o = |s: &str| l.output_index(s).expect("output exists");
@@ -213,11 +245,11 @@ fn simultaneous_squeeze_past_contact_holds_every_shape() {
             }
             println!(
                 "close {close:2} x3 {:9}: {lifted}/{}",
-                shape.name(),
+                object.label(),
                 HEIGHTS.len()
             );
             if lifted < HEIGHTS.len() {
-                failures.push(format!("{} close {close}: {lifted}/5", shape.name()));
+                failures.push(format!("{} close {close}: {lifted}/5", object.label()));
             }
         }
     }
