@@ -114,6 +114,25 @@ fn seeds_run_in_their_own_folders_differ_and_reproduce() {
     assert!(plot.exists());
     let (code, bad) = cli(&["compare", &a, "nofile", "--checkpoints", c]);
     assert_eq!(code, 2, "{bad}");
+
+    // A lock entry whose stage folder is gone is not a result; one from an earlier
+    // version of the file is shown with a note.
+    std::fs::remove_dir_all(ck.join("seeded/seed-3/two")).unwrap();
+    let (code, rep) = cli(&["report", f, "--checkpoints", c]);
+    assert_eq!(code, 0, "{rep}");
+    assert!(rep.contains("| two | 2/2 | no target |"), "{rep}");
+    assert!(!rep.contains("earlier version"), "{rep}");
+    std::fs::write(
+        &file,
+        FILE.replace("train: {episodes: 3}", "train: {episodes: 4}"),
+    )
+    .unwrap();
+    let (code, rep) = cli(&["report", f, "--checkpoints", c]);
+    assert_eq!(code, 0, "{rep}");
+    assert!(
+        rep.contains("seed-1/two: a result of an earlier version"),
+        "{rep}"
+    );
 }
 
 #[test]

@@ -105,6 +105,30 @@ pub fn seed_result(c: &Curriculum, root: &Path, stage: &str) -> anyhow::Result<O
     let Some(e) = lock.stages.get(stage) else {
         return Ok(None);
     };
+    // A finished entry counts only while its checkpoint is the one the lock recorded: a
+    // lock copied or kept from another run can name stages whose folders are gone or
+    // were retrained, and their numbers are not this folder's results.
+    if e.outcome != Outcome::Incomplete {
+        let fin = dir.join(stage).join("final.safetensors");
+        if !fin.exists() || crate::checkpoint::file_hash(&fin).ok() != e.checkpoint_hash {
+            return Ok(None);
+        }
+        let opts = crate::pipeline::runner::RunOptions {
+            root: root.to_path_buf(),
+            ..Default::default()
+        };
+        let current = crate::pipeline::runner::plan(c, &lock, &opts)?
+            .into_iter()
+            .find(|p| p.name == stage)
+            .map(|p| p.fingerprint);
+        if current.as_deref() != Some(e.fingerprint.as_str()) {
+            eprintln!(
+                "note: {}: a result of an earlier version of {} (its fingerprint changed; `run` would train it again)",
+                dir.join(stage).display(),
+                c.path.display()
+            );
+        }
+    }
     let st = c.stage(stage).expect("stage of this curriculum");
     let (budget, has_target) = match &st.kind {
         StageKind::Train { train, .. } => (train.episodes, train.until.is_some()),
