@@ -247,36 +247,14 @@ fn descendants(cur: &Curriculum, name: &str) -> BTreeSet<String> {
     g.descendants(name).into_iter().collect()
 }
 
-/// Fingerprints and statuses of every stage, in dependency order. Reads files only.
-pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<Vec<Planned>> {
-    for s in opts.force.iter().chain(&opts.only).chain(&opts.from) {
-        if cur.stage(s).is_none() {
-            return Err(crate::commands::bad_input(format!(
-                "{}: no stage `{s}` (stages: {})",
-                cur.path.display(),
-                cur.stage_names()
-            )));
-        }
-    }
+/// Every stage's (name, spec hash, fingerprint), in dependency order: what the lock
+/// compares to decide whether a stage is up to date. Reads the hand files only.
+pub fn fingerprints(cur: &Curriculum) -> Vec<(String, String, String)> {
     let hh = hand_hash(cur);
-    let order = topo(cur);
     let mut fps: BTreeMap<String, String> = BTreeMap::new();
-    let mut out: Vec<Planned> = Vec::new();
-    let selected: Option<BTreeSet<String>> = match (&opts.only, &opts.from) {
-        (Some(o), _) => Some([o.clone()].into()),
-        (None, Some(f)) => {
-            let mut s = descendants(cur, f);
-            s.insert(f.clone());
-            Some(s)
-        }
-        _ => None,
-    };
-    let mut forced: BTreeSet<String> = opts.force.iter().cloned().collect();
-    if let Some(f) = &opts.from {
-        forced.insert(f.clone());
-    }
-    for name in &order {
-        let s = cur.stage(name).expect("stage");
+    let mut out = Vec::new();
+    for name in topo(cur) {
+        let s = cur.stage(&name).expect("stage");
         let spec_hash = sha(&serde_json::json!({"stage": s, "hand": cur.hand.name()}));
         let dep_fps: Vec<&String> = deps(s).iter().map(|d| &fps[d]).collect();
         let mut fp = serde_json::json!({
@@ -296,6 +274,39 @@ pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<
         }
         let fingerprint = sha(&fp);
         fps.insert(name.clone(), fingerprint.clone());
+        out.push((name, spec_hash, fingerprint));
+    }
+    out
+}
+
+/// Fingerprints and statuses of every stage, in dependency order. Reads files only.
+pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<Vec<Planned>> {
+    for s in opts.force.iter().chain(&opts.only).chain(&opts.from) {
+        if cur.stage(s).is_none() {
+            return Err(crate::commands::bad_input(format!(
+                "{}: no stage `{s}` (stages: {})",
+                cur.path.display(),
+                cur.stage_names()
+            )));
+        }
+    }
+    let mut out: Vec<Planned> = Vec::new();
+    let selected: Option<BTreeSet<String>> = match (&opts.only, &opts.from) {
+        (Some(o), _) => Some([o.clone()].into()),
+        (None, Some(f)) => {
+            let mut s = descendants(cur, f);
+            s.insert(f.clone());
+            Some(s)
+        }
+        _ => None,
+    };
+    let mut forced: BTreeSet<String> = opts.force.iter().cloned().collect();
+    if let Some(f) = &opts.from {
+        forced.insert(f.clone());
+    }
+    for (name, spec_hash, fingerprint) in fingerprints(cur) {
+        let name = &name;
+        let s = cur.stage(name).expect("stage");
         let dir = stage_dir(cur, &opts.root, name);
         let entry = lock.stages.get(name);
         let status_of = |n: &str| out.iter().find(|p| p.name == n).map(|p| p.status.clone());

@@ -113,14 +113,10 @@ pub fn seed_result(c: &Curriculum, root: &Path, stage: &str) -> anyhow::Result<O
         if !fin.exists() || crate::checkpoint::file_hash(&fin).ok() != e.checkpoint_hash {
             return Ok(None);
         }
-        let opts = crate::pipeline::runner::RunOptions {
-            root: root.to_path_buf(),
-            ..Default::default()
-        };
-        let current = crate::pipeline::runner::plan(c, &lock, &opts)?
+        let current = crate::pipeline::runner::fingerprints(c)
             .into_iter()
-            .find(|p| p.name == stage)
-            .map(|p| p.fingerprint);
+            .find(|(name, ..)| name == stage)
+            .map(|(.., fingerprint)| fingerprint);
         if current.as_deref() != Some(e.fingerprint.as_str()) {
             eprintln!(
                 "note: {}: a result of an earlier version of {} (its fingerprint changed; `run` would train it again)",
