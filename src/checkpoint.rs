@@ -17,8 +17,9 @@ use std::path::{Path, PathBuf};
 
 pub const FORMAT_VERSION: u32 = 1;
 
-/// The prefixes of the tensor groups a checkpoint may hold.
-pub const NETS: [&str; 4] = ["q", "target", "adam.m", "adam.v"];
+/// The prefixes of the tensor groups a checkpoint may hold (`policy`: the
+/// `agent.policy_tau` average, in `latest.safetensors` only).
+pub const NETS: [&str; 5] = ["q", "target", "adam.m", "adam.v", "policy"];
 
 /// One graft (or other surgery) applied on the way to this checkpoint.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -434,8 +435,8 @@ impl Checkpoint {
                 .iter()
                 .map(|[o, i]| (*o as u64) * (*i as u64) + *o as u64)
                 .sum();
-            // Four groups at most (q, target, adam.m, adam.v).
-            if len > n + 8 + 4 * 4 * floats + 4096 {
+            // Five groups at most (q, target, adam.m, adam.v, policy).
+            if len > n + 8 + 5 * 4 * floats + 4096 {
                 return Err(corrupt(format!(
                     "{len} bytes is more than a network of hidden sizes {:?} can hold",
                     meta.hidden

@@ -100,7 +100,7 @@ pub fn render(ck: &Checkpoint, path: &str, file_hash: &str) -> String {
     let _ = writeln!(
         s,
         "  resume     {}",
-        match (groups.len() == NETS.len(), m.resume.is_some()) {
+        match (NETS[..4].iter().all(|p| ck.has(p)), m.resume.is_some()) {
             (true, true) => "exact: target, Adam state, RNG and counters stored".to_string(),
             (true, false) => "target and Adam state stored, no RNG/counters".to_string(),
             _ => format!("weights only ({})", groups.join(", ")),

@@ -81,6 +81,14 @@ fn errors_name_the_key() {
         "agent.target_tau: must be in (0, 1] (got NaN)",
     );
     check(
+        "policy_tau: 0",
+        "agent.policy_tau: must be in (0, 1] (got 0)",
+    );
+    check(
+        "policy_tau: .inf",
+        "agent.policy_tau: must be in (0, 1] (got inf)",
+    );
+    check(
         "epsilon: {decay: exponential, end: 0}",
         "agent.epsilon.end: exponential decay needs end > 0",
     );

@@ -137,3 +137,63 @@ fn stop_and_resume_state_is_exposed() {
     assert!((m.epsilon - agent.epsilons(s.next_episode)[0]).abs() < 1e-12);
     assert!(m.steps > c.steps);
 }
+
+/// `policy_tau`: the averaged policy trails the online net, survives an export/import,
+/// is what a policy checkpoint's `q.*` holds, and `swap_policy` makes it act.
+#[test]
+fn the_policy_average_trails_the_online_net_and_is_the_exported_policy() {
+    let mut c = cfg();
+    c.policy_tau = Some(0.01);
+    let mut es = envs();
+    let layout = es[0].layout().clone();
+    let mut agent = Agent::new(c.clone(), layout.clone(), 3).unwrap();
+    let opts = TrainOptions {
+        first_episode: 0,
+        end_episode: 15,
+        threads: 1,
+    };
+    train(&mut agent, &mut es, &opts, |_| Control::Continue).unwrap();
+    assert!(agent.counters().updates > 100, "{:?}", agent.counters());
+    let named = |t: &[(String, Vec<usize>, Vec<f32>)], p: &str| -> Vec<f32> {
+        t.iter()
+            .filter(|(n, _, _)| n.starts_with(p))
+            .flat_map(|(_, _, d)| d.clone())
+            .collect()
+    };
+    let all = agent.export_tensors();
+    let (q, pol) = (named(&all, "q."), named(&all, "policy."));
+    assert_eq!(q.len(), pol.len());
+    assert_ne!(q, pol, "the average must lag the online net");
+    // The average of the path is nearer to the online net than the start was.
+    let start = named(
+        &Agent::new(c.clone(), layout.clone(), 3)
+            .unwrap()
+            .export_tensors(),
+        "q.",
+    );
+    let d = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f32>();
+    assert!(d(&pol, &q) < d(&start, &q));
+    assert!(d(&pol, &start) > 0.0);
+    // A policy checkpoint's q.* is the average and carries no policy.*.
+    let p = agent.export_policy_tensors();
+    assert_eq!(named(&p, "q."), pol);
+    assert!(named(&p, "policy.").is_empty());
+    // Exact round trip keeps the average.
+    let back = Agent::from_tensors(c.clone(), layout.clone(), &all, agent.adam().step, 0).unwrap();
+    assert_eq!(back.export_tensors(), all);
+    // swap_policy: act() now uses the average; swapping again restores the online net.
+    let obs = vec![0.3f32; layout.n_inputs()];
+    let on_q = agent.online().forward(&obs, 1);
+    let avg_q = agent.policy().forward(&obs, 1);
+    assert_ne!(on_q, avg_q);
+    agent.swap_policy();
+    assert_eq!(agent.online().forward(&obs, 1), avg_q);
+    agent.swap_policy();
+    assert_eq!(agent.online().forward(&obs, 1), on_q);
+    // Without policy_tau the policy is the online net.
+    let plain = Agent::new(cfg(), layout, 3).unwrap();
+    assert_eq!(
+        named(&plain.export_policy_tensors(), "q."),
+        named(&plain.export_tensors(), "q.")
+    );
+}

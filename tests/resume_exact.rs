@@ -12,7 +12,16 @@ fn quickstart_short() -> String {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("curricula/quickstart.yaml"),
     )
     .unwrap();
-    // The quickstart's agent and task on a short budget, checkpointing often.
+    // The quickstart's agent and task on a short budget, checkpointing often, with a
+    // `policy_tau` average (it must resume exactly too, and it is what final holds).
+    let q = q.replace(
+        "    target_update: 500\n",
+        "    target_update: 500\n    policy_tau: 0.01\n",
+    );
+    assert!(
+        q.contains("policy_tau"),
+        "quickstart.yaml changed shape:\n{q}"
+    );
     let q = q.replace(
         "train: {episodes: 1500, until: {success_rate: 0.95, window: 100}, checkpoint_every: 50}",
         "train: {episodes: 120, checkpoint_every: 20, eval: {every: 40, episodes: 4}}",
@@ -110,6 +119,21 @@ fn an_interrupted_and_resumed_run_matches_an_uninterrupted_one() {
     let fa = Checkpoint::load(&straight.join("quickstart/lift_sphere/final.safetensors")).unwrap();
     let fb = Checkpoint::load(&stage.join("final.safetensors")).unwrap();
     assert_eq!(fa.tensors, fb.tensors, "the final networks differ");
+    // final.safetensors' network is the average (latest's `policy.*`, written at the
+    // same episode with nothing learned between), not the online net.
+    let latest = Checkpoint::load(&stage.join("latest.safetensors")).unwrap();
+    assert_eq!(latest.meta.episodes, 120);
+    let pick = |ck: &Checkpoint, p: &str| -> Vec<Vec<f32>> {
+        ck.tensors
+            .iter()
+            .filter(|(n, _)| n.starts_with(p))
+            .map(|(_, t)| t.data.clone())
+            .collect()
+    };
+    assert!(!pick(&latest, "policy.").is_empty());
+    assert_eq!(pick(&fb, "q."), pick(&latest, "policy."));
+    assert_ne!(pick(&fb, "q."), pick(&latest, "q."));
+    assert!(pick(&fb, "policy.").is_empty());
 }
 
 /// Ctrl-C during a greedy evaluation stops at once (the evaluation is abandoned, not

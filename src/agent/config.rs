@@ -185,6 +185,15 @@ pub struct AgentConfig {
     /// this fraction of the way to the online net (0.005 averages over ~200 updates).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub target_tau: Option<f64>,
+    /// A Polyak-averaged copy of the online net is the stage's policy: after every update
+    /// it moves this fraction of the way to the online net (0.001 averages over ~1000
+    /// updates). Greedy evaluations score it, and `best.safetensors`,
+    /// `final.safetensors` and a child stage get it; the online net still acts while
+    /// training. Weight averaging along the training path damps the swings of the greedy
+    /// policy between neighbouring evaluations (Nikishin et al. 2018, "Improving
+    /// stability in deep reinforcement learning with weight averaging").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub policy_tau: Option<f64>,
     /// No learning before this many env steps.
     pub learning_starts: u64,
     /// Advantage learning (Bellemare et al. 2016, "Increasing the action gap"): the target
@@ -217,6 +226,7 @@ impl Default for AgentConfig {
             replay_period: 4,
             target_update: 1000,
             target_tau: None,
+            policy_tau: None,
             learning_starts: 1000,
             advantage_learning: None,
             epsilon: EpsilonConfig::default(),
@@ -485,12 +495,17 @@ impl AgentConfig {
                 ));
             }
         }
-        if let Some(t) = self.target_tau {
-            if !(t > 0.0 && t <= 1.0) {
-                return Err(err(
-                    format!("{p}.target_tau"),
-                    format!("must be in (0, 1] (got {t})"),
-                ));
+        for (key, tau) in [
+            ("target_tau", self.target_tau),
+            ("policy_tau", self.policy_tau),
+        ] {
+            if let Some(t) = tau {
+                if !(t > 0.0 && t <= 1.0) {
+                    return Err(err(
+                        format!("{p}.{key}"),
+                        format!("must be in (0, 1] (got {t})"),
+                    ));
+                }
             }
         }
         if let Some(c) = self.grad_clip {

@@ -149,6 +149,8 @@ pub struct Agent {
     layout: Layout,
     online: Mlp,
     target: Mlp,
+    /// `agent.policy_tau`'s Polyak average of the online net (the stage's policy).
+    policy: Option<Mlp>,
     adam: Adam,
     replay: Replay,
     rng: ChaCha8Rng,
@@ -189,7 +191,8 @@ impl Agent {
         )
     }
 
-    /// Rebuild from checkpoint tensors (`q.*`, `target.*`, optional `adam.*`).
+    /// Rebuild from checkpoint tensors (`q.*`, `target.*`, optional `adam.*`, and with
+    /// `policy_tau` optional `policy.*`: absent, the average starts at the online net).
     pub fn from_tensors(
         cfg: AgentConfig,
         layout: Layout,
@@ -205,7 +208,17 @@ impl Agent {
         } else {
             None
         };
-        Self::from_nets(cfg, layout, online, target, adam, seed)
+        let policy = match cfg.policy_tau {
+            Some(_) if tensors.iter().any(|t| t.0.starts_with("policy.")) => {
+                Some(Mlp::import_named("policy", tensors, Some(&sizes))?)
+            }
+            _ => None,
+        };
+        let mut agent = Self::from_nets(cfg, layout, online, target, adam, seed)?;
+        if policy.is_some() {
+            agent.policy = policy;
+        }
+        Ok(agent)
     }
 
     fn assemble(
@@ -230,11 +243,13 @@ impl Agent {
         };
         let replay = Replay::new(&cfg.replay, layout.n_inputs(), slots);
         let schedules = cfg.epsilon.schedules(layout.n_actuators());
+        let policy = cfg.policy_tau.map(|_| online.clone());
         Ok(Agent {
             cfg,
             layout,
             online,
             target,
+            policy,
             adam,
             replay,
             rng,
@@ -280,9 +295,36 @@ impl Agent {
         self.rng = rng;
     }
 
-    /// `q.*`, `target.*`, `adam.m.*`, `adam.v.*` (Adam's step is `adam().step`).
+    /// The stage's policy: the `policy_tau` average, or the online net without one.
+    pub fn policy(&self) -> &Mlp {
+        self.policy.as_ref().unwrap_or(&self.online)
+    }
+
+    /// Exchange the online net and the `policy_tau` average (no-op without one), so that
+    /// `act` uses the average, e.g. for a greedy evaluation; call it again to undo. Keep
+    /// it swapped only while nothing learns.
+    pub fn swap_policy(&mut self) {
+        if let Some(p) = &mut self.policy {
+            std::mem::swap(&mut self.online, p);
+        }
+    }
+
+    /// Everything an exact resume needs: `q.*`, `target.*`, `adam.m.*`, `adam.v.*`
+    /// (Adam's step is `adam().step`), and `policy.*` with `policy_tau`.
     pub fn export_tensors(&self) -> Vec<NamedTensor> {
         let mut t = self.online.export_named("q");
+        t.extend(self.target.export_named("target"));
+        t.extend(self.adam.export_named());
+        if let Some(p) = &self.policy {
+            t.extend(p.export_named("policy"));
+        }
+        t
+    }
+
+    /// A policy checkpoint's tensors (`best`, `final`, a child's start): `q.*` is the
+    /// stage's policy ([`Agent::policy`]), then `target.*` and Adam's moments.
+    pub fn export_policy_tensors(&self) -> Vec<NamedTensor> {
+        let mut t = self.policy().export_named("q");
         t.extend(self.target.export_named("target"));
         t.extend(self.adam.export_named());
         t
@@ -435,6 +477,9 @@ impl Agent {
                 self.target.copy_from(&self.online)
             }
             None => {}
+        }
+        if let (Some(p), Some(tau)) = (&mut self.policy, self.cfg.policy_tau) {
+            p.blend_from(&self.online, tau as f32);
         }
         self.batch = b;
         loss

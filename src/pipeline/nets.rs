@@ -20,10 +20,19 @@ pub struct ResumeState {
     pub replay_sha256: Option<String>,
 }
 
-/// Everything of the agent (online, target, Adam, RNG, counters) as a checkpoint.
-pub fn to_checkpoint(agent: &Agent, mut meta: Metadata, next_episode: u64) -> Checkpoint {
-    let tensors = agent
-        .export_tensors()
+/// The agent's policy as a checkpoint (`best`, `final`): `q.*` is [`Agent::policy`] (the
+/// `policy_tau` average, or the online net), with the target, Adam, RNG and counters.
+pub fn to_checkpoint(agent: &Agent, meta: Metadata, next_episode: u64) -> Checkpoint {
+    build(agent, agent.export_policy_tensors(), meta, next_episode)
+}
+
+fn build(
+    agent: &Agent,
+    tensors: Vec<(String, Vec<usize>, Vec<f32>)>,
+    mut meta: Metadata,
+    next_episode: u64,
+) -> Checkpoint {
+    let tensors = tensors
         .into_iter()
         .map(|(n, s, d)| (n, Tensor::new(s, d)))
         .collect();
@@ -42,8 +51,9 @@ pub fn to_checkpoint(agent: &Agent, mut meta: Metadata, next_episode: u64) -> Ch
     Checkpoint { meta, tensors }
 }
 
-/// [`to_checkpoint`] plus what an exact resume needs beyond the agent: the training envs'
-/// RNGs and the hash of the replay memory snapshot saved beside it.
+/// Everything of the agent (online, target, Adam, the `policy_tau` average, RNG,
+/// counters) plus what an exact resume needs beyond it: the training envs' RNGs and the
+/// hash of the replay memory snapshot saved beside it.
 pub fn to_resume_checkpoint(
     agent: &Agent,
     meta: Metadata,
@@ -51,7 +61,7 @@ pub fn to_resume_checkpoint(
     env_rngs: Vec<rand_chacha::ChaCha8Rng>,
     replay_sha256: String,
 ) -> Checkpoint {
-    let mut ck = to_checkpoint(agent, meta, next_episode);
+    let mut ck = build(agent, agent.export_tensors(), meta, next_episode);
     ck.meta.resume = serde_json::to_value(ResumeState {
         rng: agent.rng().clone(),
         counters: agent.counters(),
@@ -71,8 +81,9 @@ pub fn resume_state(ck: &Checkpoint) -> Option<ResumeState> {
         .and_then(|v| serde_json::from_value::<ResumeState>(v).ok())
 }
 
-/// Rebuild an agent. `exact`: also restore Adam, RNG and counters (resume); otherwise
-/// the online weights seed both networks and Adam starts fresh (a new stage).
+/// Rebuild an agent. `exact`: also restore Adam, the `policy_tau` average, RNG and
+/// counters (resume); otherwise the online weights seed every network and Adam starts
+/// fresh (a new stage).
 pub fn agent_from(
     ck: &Checkpoint,
     cfg: AgentConfig,
@@ -91,7 +102,9 @@ pub fn agent_from(
                     t.data.clone(),
                 ));
             }
-        } else if exact && (k.starts_with("target.") || k.starts_with("adam.")) {
+        } else if exact
+            && (k.starts_with("target.") || k.starts_with("adam.") || k.starts_with("policy."))
+        {
             named.push((k.clone(), t.shape.clone(), t.data.clone()));
         }
     }

@@ -1180,14 +1180,17 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
         // exactly as an uninterrupted run. The stage's closing evaluation always runs to its end.
         let never = AtomicBool::new(false);
         let stop = if stoppable { &STOP } else { &never };
-        let Some(sum) = crate::agent::train::evaluate_or_stop(
+        // With `policy_tau` the average is the policy that is scored (and kept as best).
+        agent.swap_policy();
+        let scored = crate::agent::train::evaluate_or_stop(
             agent,
             &mut eval_envs,
             ev.episodes,
             train.threads,
             stop,
-        )?
-        else {
+        );
+        agent.swap_policy();
+        let Some(sum) = scored? else {
             return Ok(None);
         };
         // The score: the success rate, or with `per_object` the worst object's.
