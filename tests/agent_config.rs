@@ -80,6 +80,8 @@ fn errors_name_the_key() {
         "target_tau: .nan",
         "agent.target_tau: must be in (0, 1] (got NaN)",
     );
+    check("n_step: 0", "agent.n_step: must be 1 to 1000 (got 0)");
+    check("n_step: 5000", "agent.n_step: must be 1 to 1000 (got 5000)");
     check(
         "policy_tau: 0",
         "agent.policy_tau: must be in (0, 1] (got 0)",

@@ -25,12 +25,17 @@ fn small_config(mode: ActionMode, kind: ReplayKind) -> AgentConfig {
 }
 
 fn solve(mode: ActionMode, kind: ReplayKind) {
+    solve_with(small_config(mode, kind));
+}
+
+fn solve_with(cfg: AgentConfig) {
+    let (mode, kind) = (cfg.mode, cfg.replay.kind);
     let mut envs: Vec<ToyEnv> = (0..4).map(|_| ToyEnv::lift().with_random_start()).collect();
     for (i, e) in envs.iter_mut().enumerate() {
         e.seed(100 + i as u64);
     }
     let layout = envs[0].layout().clone();
-    let mut agent = Agent::new(small_config(mode, kind), layout, 7).unwrap();
+    let mut agent = Agent::new(cfg, layout, 7).unwrap();
     let mut eval_envs: Vec<ToyEnv> = (0..3).map(|z| ToyEnv::new(4, z + 1, 40)).collect();
     // The untrained net does not solve it (so this test can fail).
     let before = evaluate(&mut agent, &mut eval_envs, 3, 1).unwrap();
@@ -66,6 +71,14 @@ fn solve(mode: ActionMode, kind: ReplayKind) {
         ev.success_rate == 1.0 && ev.mean_length <= optimal + 2.0,
         "{ev:?}"
     );
+}
+
+/// Three-step returns (`agent.n_step`) learn it too.
+#[test]
+fn n_step_returns_solve_toy() {
+    let mut cfg = small_config(ActionMode::Simultaneous, ReplayKind::Prioritized);
+    cfg.n_step = 3;
+    solve_with(cfg);
 }
 
 #[test]

@@ -13,6 +13,14 @@ pub struct ConfigError {
     pub msg: String,
 }
 
+/// The longest n-step window (`agent.n_step`): beyond a few dozen steps the return is
+/// Monte Carlo in all but name, and each running episode keeps its window in memory.
+pub const MAX_N_STEP: u64 = 1000;
+
+fn is_one(n: &u64) -> bool {
+    *n == 1
+}
+
 fn err(path: impl Into<String>, msg: impl Into<String>) -> ConfigError {
     ConfigError {
         path: path.into(),
@@ -174,6 +182,13 @@ pub struct AgentConfig {
     pub adam_eps: f64,
     /// Discount γ.
     pub gamma: f64,
+    /// n-step returns: a stored transition sums `n_step` rewards, discounted, and its
+    /// target bootstraps from the state `n_step` steps later with γ^n (Sutton 1988;
+    /// Rainbow, Hessel et al. 2018). A goal reached inside the window ends it without
+    /// bootstrapping; the last n − 1 steps of a truncated or unstable episode, whose
+    /// window runs past its end, are not stored. 1 (the default) is one-step Q-learning.
+    #[serde(skip_serializing_if = "is_one")]
+    pub n_step: u64,
     /// Minibatch size.
     pub batch: usize,
     pub replay: ReplayConfig,
@@ -221,6 +236,7 @@ impl Default for AgentConfig {
             adam_beta2: adam.beta2,
             adam_eps: adam.eps,
             gamma: 0.99,
+            n_step: 1,
             batch: 64,
             replay: ReplayConfig::default(),
             replay_period: 4,
@@ -494,6 +510,12 @@ impl AgentConfig {
                     format!("must be in [0, 1) (got {a})"),
                 ));
             }
+        }
+        if !(1..=MAX_N_STEP).contains(&self.n_step) {
+            return Err(err(
+                format!("{p}.n_step"),
+                format!("must be 1 to {MAX_N_STEP} (got {})", self.n_step),
+            ));
         }
         for (key, tau) in [
             ("target_tau", self.target_tau),

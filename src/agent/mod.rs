@@ -392,7 +392,18 @@ impl Agent {
     /// steps once `learning_starts` steps are stored and the memory holds a batch).
     /// `beta` is the IS exponent now. Returns the update's loss when one happened.
     pub fn observe(&mut self, t: &Transition, beta: f64) -> Option<f32> {
+        self.store(t);
+        self.step_and_learn(beta)
+    }
+
+    /// Store a transition without counting a step (n-step windows store when a window
+    /// completes, which is not every step).
+    pub fn store(&mut self, t: &Transition) {
         self.replay.push(t);
+    }
+
+    /// Count an env step and learn when due ([`Agent::observe`] without the store).
+    pub fn step_and_learn(&mut self, beta: f64) -> Option<f32> {
         self.count_step();
         self.maybe_learn(beta)
     }
@@ -421,7 +432,9 @@ impl Agent {
         let bsz = self.cfg.batch;
         let mut b = std::mem::take(&mut self.batch);
         self.replay.sample_into(bsz, beta, &mut self.rng, &mut b);
-        let (mode, gamma, loss_fn) = (self.cfg.mode, self.cfg.gamma as f32, self.cfg.loss);
+        // An n-step transition's reward already sums n discounted rewards: bootstrap with γ^n.
+        let gamma = self.cfg.gamma.powi(self.cfg.n_step as i32) as f32;
+        let (mode, loss_fn) = (self.cfg.mode, self.cfg.loss);
         let layout = &self.layout;
         let n_out = layout.n_outputs();
         let mut abs_td = vec![0f32; bsz];

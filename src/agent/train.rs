@@ -56,6 +56,59 @@ pub struct TrainSummary {
     pub stopped: bool,
 }
 
+/// One env's n-step window (`agent.n_step`): the last steps of its running episode whose
+/// n-step transitions are not complete yet.
+#[derive(Default)]
+struct Window {
+    steps: std::collections::VecDeque<(Vec<f32>, Vec<usize>, f32)>,
+}
+
+impl Window {
+    /// Add step (obs, actions, reward) that led to `next_obs`, and store in `agent` every
+    /// transition that is now complete: the oldest one once the window holds `n` steps,
+    /// or all of them when the goal was reached (`terminated`: no bootstrap). Each
+    /// transition's reward is `Σ_k γ^k r_k` over the steps from it to the window's end.
+    fn push(
+        &mut self,
+        agent: &mut Agent,
+        n: usize,
+        gamma: f32,
+        step: (&[f32], &[usize], f32),
+        next_obs: &[f32],
+        terminated: bool,
+    ) {
+        self.steps
+            .push_back((step.0.to_vec(), step.1.to_vec(), step.2));
+        if terminated {
+            while !self.steps.is_empty() {
+                self.emit(agent, gamma, next_obs, true);
+                self.steps.pop_front();
+            }
+        } else if self.steps.len() == n {
+            self.emit(agent, gamma, next_obs, false);
+            self.steps.pop_front();
+        }
+    }
+
+    /// Store the window's oldest step as one transition to `next_obs`.
+    fn emit(&self, agent: &mut Agent, gamma: f32, next_obs: &[f32], terminated: bool) {
+        // r_0 + γ(r_1 + γ(r_2 + ...)), from the end: exactly r_0 for a one-step window.
+        let mut rev = self.steps.iter().rev();
+        let mut reward = rev.next().map_or(0.0, |s| s.2);
+        for s in rev {
+            reward = s.2 + gamma * reward;
+        }
+        let (obs, actions, _) = &self.steps[0];
+        agent.store(&Transition {
+            obs,
+            actions,
+            reward,
+            next_obs,
+            terminated,
+        });
+    }
+}
+
 struct Running {
     episode: u64,
     eps: Vec<f64>,
@@ -101,6 +154,9 @@ pub fn train_with_stop<E: Env>(
         let mut obs = vec![0f32; k * n_in];
         let mut next = vec![0f32; k * n_in];
         let mut running: Vec<Option<Running>> = (0..k).map(|_| None).collect();
+        let mut windows: Vec<Window> = (0..k).map(|_| Window::default()).collect();
+        let n_step = agent.config().n_step as usize;
+        let gamma = agent.config().gamma as f32;
         let mut next_ep = opts.first_episode;
         let mut finished = 0;
         let end = schedule_end.max(1);
@@ -164,15 +220,16 @@ pub fn train_with_stop<E: Env>(
                     agent.count_step();
                 } else {
                     let beta = agent.config().replay.beta(episode as f64 / end as f64);
-                    let t = Transition {
-                        obs: o,
-                        actions: &acted.actions[j],
-                        reward: out.reward,
-                        next_obs: nx,
-                        terminated: out.terminated,
-                    };
+                    windows[i].push(
+                        agent,
+                        n_step,
+                        gamma,
+                        (o, &acted.actions[j], out.reward),
+                        nx,
+                        out.terminated,
+                    );
                     // An update serves every env's episode running at that moment.
-                    if let Some(l) = agent.observe(&t, beta) {
+                    if let Some(l) = agent.step_and_learn(beta) {
                         for r in running.iter_mut().flatten() {
                             r.loss += l as f64;
                             r.n_loss += 1;
@@ -181,6 +238,8 @@ pub fn train_with_stop<E: Env>(
                 }
                 obs[i * n_in..(i + 1) * n_in].copy_from_slice(&next[i * n_in..(i + 1) * n_in]);
                 if out.done() || out.unstable {
+                    // Windows that run past a truncated or unstable end are not stored.
+                    windows[i].steps.clear();
                     let run = running[i].take().expect("active env has an episode");
                     finished += 1;
                     let c = agent.counters();
@@ -358,4 +417,109 @@ pub fn evaluate_eps<E: Env>(
         sum.mean_length = len as f64 / n;
         Ok(sum)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agent::AgentConfig;
+    use crate::layout::Layout;
+    use crate::replay::{Replay, ReplayKind};
+
+    fn agent() -> Agent {
+        let layout = Layout::new(vec!["x".into()], &["A".into()], 3).unwrap();
+        let mut cfg = AgentConfig {
+            hidden: vec![4],
+            learning_starts: 1_000_000,
+            ..Default::default()
+        };
+        cfg.replay.kind = ReplayKind::Uniform;
+        cfg.replay.capacity = 64;
+        Agent::new(cfg, layout, 0).unwrap()
+    }
+
+    /// (obs, reward, next_obs, terminated) of every stored transition, oldest first.
+    fn stored(a: &Agent) -> Vec<(f32, f32, f32, bool)> {
+        let Replay::Uniform(u) = a.replay() else {
+            unreachable!()
+        };
+        let s = &u.storage;
+        (0..s.len)
+            .map(|i| (s.obs[i], s.reward[i], s.next_obs[i], s.terminated[i] != 0))
+            .collect()
+    }
+
+    #[test]
+    fn n_step_windows_sum_discounted_rewards_and_stop_at_the_episode_end() {
+        // States 0, 1, 2, ...; step t earns reward 10^t (so each sum is readable), γ = 0.5.
+        let (g, n) = (0.5f32, 3);
+        let r = |t: usize| 10f32.powi(t as i32);
+        let mut a = agent();
+        let mut w = Window::default();
+        // A truncated episode of 5 steps: windows start at 0, 1, 2; 3 and 4 run past the end.
+        for t in 0..5 {
+            w.push(
+                &mut a,
+                n,
+                g,
+                (&[t as f32], &[0], r(t)),
+                &[(t + 1) as f32],
+                false,
+            );
+        }
+        w.steps.clear();
+        let want = |t: usize| r(t) + g * r(t + 1) + g * g * r(t + 2);
+        assert_eq!(
+            stored(&a),
+            vec![
+                (0.0, want(0), 3.0, false),
+                (1.0, want(1), 4.0, false),
+                (2.0, want(2), 5.0, false)
+            ]
+        );
+        // An episode that reaches the goal at its 4th step: every window ends there and
+        // none bootstraps (states 10..13, rewards 10^0..10^3).
+        let mut a = agent();
+        for t in 0..4 {
+            let done = t == 3;
+            w.push(
+                &mut a,
+                n,
+                g,
+                (&[10.0 + t as f32], &[0], r(t)),
+                &[11.0 + t as f32],
+                done,
+            );
+        }
+        assert!(w.steps.is_empty());
+        assert_eq!(
+            stored(&a),
+            vec![
+                (10.0, want(0), 13.0, false),
+                (11.0, want(1), 14.0, true),
+                (12.0, r(2) + g * r(3), 14.0, true),
+                (13.0, r(3), 14.0, true)
+            ]
+        );
+        // n = 1 is one-step Q-learning: every step stored as it happens, reward unchanged.
+        let mut a = agent();
+        for t in 0..3 {
+            w.push(
+                &mut a,
+                1,
+                g,
+                (&[t as f32], &[0], r(t) + 0.1),
+                &[(t + 1) as f32],
+                t == 2,
+            );
+        }
+        assert_eq!(
+            stored(&a),
+            vec![
+                (0.0, 1.1, 1.0, false),
+                (1.0, 10.1, 2.0, false),
+                (2.0, 100.1, 3.0, true)
+            ]
+        );
+    }
 }
