@@ -62,7 +62,11 @@ stages:
     # A fixed learning rate: lowering it (`lr_decay`, 5e-5 -> 2e-5 over 1000 episodes)
     # and a round-shapes-first stage were tried in session 7 and did worse on seed 1
     # (docs/results.md, "Session 7").
-    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
+    # Three-step returns (`n_step: 3`, session 9): with one-step targets E10 met its
+    # target on 3 of 5 seeds (850, 450, -, -, 900 episodes); with three-step targets, from
+    # the same E9 nets, on every seed (docs/results.md, "Session 9"). E14 keeps one-step
+    # targets: with three it fell to 0-15% on seed 4.
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}, n_step: 3}
     # Scored by the worst shape, 20 episodes each (the objects are taken in turn, each
     # evaluation env a fixed share): 18/20 on every shape is the target. No seed has yet
     # recovered after a collapse past episode 1000 (docs/results.md), hence 1500 episodes.
