@@ -98,3 +98,59 @@ fn touch_shaping_must_be_a_non_negative_number() {
     let e = t.validate("stages.x.task.").unwrap_err();
     assert!(e.contains("stages.x.task.touch_shaping"), "{e}");
 }
+
+/// `goal_without_touch: continue`: a two-finger lift above the goal no longer ends the
+/// episode (it pays −0.11 a step), and closing the middle finger onto the lifted cube
+/// then succeeds.
+#[test]
+fn with_continue_a_two_finger_lift_goes_on_until_the_middle_fingertip_touches() {
+    use curriculum::env::task::GoalWithoutTouch;
+    let task = Task {
+        goal_without_touch: GoalWithoutTouch::Continue,
+        ..three_finger_task()
+    };
+    let mut e = env("mpl", &THREE, &task, 7);
+    let l = e.layout().clone();
+    let idx = |n: &str| l.output_index(n).expect("output exists");
+    let close = [
+        idx("A_index_MCP:+"),
+        idx("A_thumb_MCP:+"),
+        idx("A_thumb_PIP:+"),
+    ];
+    let (up, down, middle) = (idx("A_arm_z:+"), idx("A_arm_z:-"), idx("A_middle_MCP:+"));
+    let mut obs = vec![0.0; l.n_inputs()];
+    e.reset(&mut obs).unwrap();
+    let mut t = 0;
+    // Descend and close with thumb and index, as the two-finger test above, then lift
+    // until the cube is above the goal.
+    let above = loop {
+        let a = if t < MPL_DESCEND_FROM_E8 {
+            down
+        } else if t < MPL_DESCEND_FROM_E8 + 30 {
+            close[(t - MPL_DESCEND_FROM_E8) % close.len()]
+        } else {
+            up
+        };
+        let o = e.step(&[a], &mut obs).unwrap();
+        t += 1;
+        if e.object_pos()[2] > 0.25 {
+            break o;
+        }
+        assert!(!o.done(), "ended at step {t} below the goal: {o:?}");
+    };
+    assert!(!above.done() && !above.success, "{above:?}");
+    assert!((above.reward - -0.11).abs() < 1e-6, "{above:?}");
+    assert_eq!(distal(&e)[2], 0.0, "the middle fingertip already touches");
+    // Now close the middle finger on the lifted cube.
+    let mut end = None;
+    for _ in 0..100 {
+        let o = e.step(&[middle], &mut obs).unwrap();
+        if o.done() {
+            end = Some(o);
+            break;
+        }
+    }
+    let o = end.expect("no success within 100 steps of closing the middle finger");
+    assert!(o.success, "{o:?}, distal {:?}", distal(&e));
+    assert!(distal(&e).iter().all(|&v| v > 0.0));
+}

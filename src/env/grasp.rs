@@ -1,5 +1,5 @@
 //! `GraspEnv`: one hand, its enabled fingers and a task, over one MuJoCo `Data`.
-use super::task::{ObjectSpec, RewardKind, Rising, Shape, Task};
+use super::task::{GoalWithoutTouch, ObjectSpec, RewardKind, Rising, Shape, Task};
 use super::{Env, EnvError, StepOutcome};
 use crate::hand::{Hand, ObsOptions};
 use crate::layout::{op_names, op_sign, split_output, Layout};
@@ -397,11 +397,12 @@ impl GraspEnv {
                 return (-1.0, true, false);
             }
         } else if z > goal {
-            return if touch_ok {
-                (10.0, true, true)
-            } else {
-                (0.0, true, false)
-            };
+            if touch_ok {
+                return (10.0, true, true);
+            }
+            if self.task.goal_without_touch == GoalWithoutTouch::End {
+                return (0.0, true, false);
+            }
         }
         match self.task.reward {
             RewardKind::Height => (z as f32, false, false),

@@ -178,6 +178,26 @@ impl Rising {
     }
 }
 
+/// What happens, under `all_distal_touch`, when the object is above the goal but not
+/// every enabled fingertip touches it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GoalWithoutTouch {
+    /// The episode ends unsuccessfully with reward 0. A two-finger lift is then a quick
+    /// way out of the −0.11 per step, and a net can learn to take it.
+    #[default]
+    End,
+    /// The episode goes on at −0.11 per step, so the hand can still bring the missing
+    /// fingertips onto the lifted object; it succeeds once all of them touch above the goal.
+    Continue,
+}
+
+impl GoalWithoutTouch {
+    fn is_end(&self) -> bool {
+        *self == GoalWithoutTouch::End
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TouchOptions {
@@ -238,6 +258,10 @@ pub struct Task {
     /// checkpoints from before it existed still hold.)
     #[serde(skip_serializing_if = "Rising::is_step")]
     pub rising: Rising,
+    /// `end` (default) or `continue`: see [`GoalWithoutTouch`]. (Not serialised while
+    /// `end`, so fingerprints and checkpoints from before it existed still hold.)
+    #[serde(skip_serializing_if = "GoalWithoutTouch::is_end")]
+    pub goal_without_touch: GoalWithoutTouch,
     pub touch: TouchOptions,
     /// Observe touch only (no joint positions, no arm height).
     pub touch_only: bool,
@@ -284,6 +308,7 @@ impl Default for Task {
             substeps: 10,
             reward: RewardKind::LiftDelta,
             rising: Rising::Step,
+            goal_without_touch: GoalWithoutTouch::End,
             touch: TouchOptions::default(),
             touch_only: false,
             ops: 3,
