@@ -215,8 +215,8 @@ impl Agent {
             _ => None,
         };
         let mut agent = Self::from_nets(cfg, layout, online, target, adam, seed)?;
-        if policy.is_some() {
-            agent.policy = policy;
+        if let Some(p) = policy {
+            agent.policy = Some(p);
         }
         Ok(agent)
     }
@@ -312,9 +312,7 @@ impl Agent {
     /// Everything an exact resume needs: `q.*`, `target.*`, `adam.m.*`, `adam.v.*`
     /// (Adam's step is `adam().step`), and `policy.*` with `policy_tau`.
     pub fn export_tensors(&self) -> Vec<NamedTensor> {
-        let mut t = self.online.export_named("q");
-        t.extend(self.target.export_named("target"));
-        t.extend(self.adam.export_named());
+        let mut t = self.export_with_q(&self.online);
         if let Some(p) = &self.policy {
             t.extend(p.export_named("policy"));
         }
@@ -324,7 +322,12 @@ impl Agent {
     /// A policy checkpoint's tensors (`best`, `final`, a child's start): `q.*` is the
     /// stage's policy ([`Agent::policy`]), then `target.*` and Adam's moments.
     pub fn export_policy_tensors(&self) -> Vec<NamedTensor> {
-        let mut t = self.policy().export_named("q");
+        self.export_with_q(self.policy())
+    }
+
+    /// `q` as `q.*`, then `target.*` and Adam's moments.
+    fn export_with_q(&self, q: &Mlp) -> Vec<NamedTensor> {
+        let mut t = q.export_named("q");
         t.extend(self.target.export_named("target"));
         t.extend(self.adam.export_named());
         t
