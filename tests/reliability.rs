@@ -86,6 +86,25 @@ fn a_panicking_stage_ends_the_run_with_an_error_and_the_other_stays_resumable() 
         !ck.join("branches/.run.pid").exists(),
         "the run guard is released"
     );
+    // The plan says so, and says it honestly once latest.safetensors is gone.
+    let plan = || {
+        let o = run_with_deadline(&["run", f, "--checkpoints", c, "--dry-run"], &[], 60);
+        text(&o)
+    };
+    let t = plan();
+    assert!(
+        t.contains("left") && t.contains("incomplete: resumes from latest.safetensors"),
+        "{t}"
+    );
+    let latest = ck.join("branches/left/latest.safetensors");
+    let aside = ck.join("latest.aside");
+    std::fs::rename(&latest, &aside).unwrap();
+    let t = plan();
+    assert!(
+        t.contains("incomplete, but latest.safetensors is missing: starts afresh"),
+        "{t}"
+    );
+    std::fs::rename(&aside, &latest).unwrap();
     // Without the fault, the next run resumes `left` and finishes both.
     let yaml = TWO_BRANCHES.replace("episodes: 400", "episodes: 8");
     std::fs::write(&file, yaml).unwrap();

@@ -143,6 +143,8 @@ pub enum Reason {
     ParentChanged,
     ParentRerun(String),
     Incomplete,
+    /// Stopped before it finished, and its `latest.safetensors` is gone: it starts afresh.
+    IncompleteNoLatest,
     CheckpointMissing,
     CheckpointModified,
     ParentCheckpointChanged,
@@ -157,6 +159,12 @@ impl std::fmt::Display for Reason {
             Reason::ParentChanged => write!(f, "parent changed"),
             Reason::ParentRerun(p) => write!(f, "parent `{p}` will rerun"),
             Reason::Incomplete => write!(f, "incomplete: resumes from latest.safetensors"),
+            Reason::IncompleteNoLatest => {
+                write!(
+                    f,
+                    "incomplete, but latest.safetensors is missing: starts afresh"
+                )
+            }
             Reason::CheckpointMissing => write!(f, "checkpoint missing"),
             Reason::CheckpointModified => write!(f, "checkpoint modified since it was written"),
             Reason::ParentCheckpointChanged => write!(f, "parent checkpoint changed"),
@@ -330,7 +338,13 @@ pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<
                 None => Some(Reason::New),
                 Some(e) if e.spec_hash != spec_hash => Some(Reason::Changed),
                 Some(e) if e.fingerprint != fingerprint => Some(Reason::ParentChanged),
-                Some(e) if e.outcome == Outcome::Incomplete => Some(Reason::Incomplete),
+                Some(e) if e.outcome == Outcome::Incomplete => {
+                    if dir.join("latest.safetensors").exists() {
+                        Some(Reason::Incomplete)
+                    } else {
+                        Some(Reason::IncompleteNoLatest)
+                    }
+                }
                 Some(e) => {
                     let fin = dir.join("final.safetensors");
                     if !fin.exists() {
@@ -1528,8 +1542,14 @@ pub fn seed_summary(curs: &[Curriculum], root: &Path) -> anyhow::Result<Vec<Plan
             let k = match st {
                 Some(Status::UpToDate(Outcome::Done)) => "done",
                 Some(Status::UpToDate(Outcome::UntilNotMet)) => "until not met",
-                Some(Status::WouldRun(Reason::Incomplete)) if *active => "running",
-                Some(Status::WouldRun(Reason::Incomplete)) => "incomplete",
+                Some(Status::WouldRun(Reason::Incomplete | Reason::IncompleteNoLatest))
+                    if *active =>
+                {
+                    "running"
+                }
+                Some(Status::WouldRun(Reason::Incomplete | Reason::IncompleteNoLatest)) => {
+                    "incomplete"
+                }
                 Some(Status::WouldRun(_)) => "to run",
                 Some(Status::Blocked(_)) => "blocked",
                 _ => "other",

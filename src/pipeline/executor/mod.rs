@@ -901,8 +901,14 @@ pub fn status(
                 (_, Some(TaskState::Running)) => "running".into(),
                 (_, Some(TaskState::Failed(_))) => "failed".into(),
                 (_, Some(TaskState::Cancelled(_))) => "cancelled".into(),
-                (Status::WouldRun(Reason::Incomplete), _) if active => "running".into(),
-                (Status::WouldRun(Reason::Incomplete), _) => "incomplete".into(),
+                (Status::WouldRun(Reason::Incomplete | Reason::IncompleteNoLatest), _)
+                    if active =>
+                {
+                    "running".into()
+                }
+                (Status::WouldRun(Reason::Incomplete | Reason::IncompleteNoLatest), _) => {
+                    "incomplete".into()
+                }
                 (Status::Blocked(_), _) => "blocked".into(),
                 _ => "to run".into(),
             };
