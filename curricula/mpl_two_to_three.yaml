@@ -64,8 +64,7 @@ stages:
     # (docs/results.md, "Session 7").
     # Three-step returns (`n_step: 3`, session 9): with one-step targets E10 met its
     # target on 3 of 5 seeds (850, 450, -, -, 900 episodes); with three-step targets, from
-    # the same E9 nets, on every seed (docs/results.md, "Session 9"). E14 keeps one-step
-    # targets: with three it fell to 0-15% on seed 4.
+    # the same E9 nets, on every seed (docs/results.md, "Session 9").
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}, n_step: 3}
     # Scored by the worst shape, 20 episodes each (the objects are taken in turn, each
     # evaluation env a fixed share): 18/20 on every shape is the target. No seed has yet
@@ -76,8 +75,14 @@ stages:
   e14_three_finger:
     from: e13_add_middle
     fingers: [thumb, index, middle]
-    task: {reward: all_distal_touch}
-    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
+    # Session 10 (docs/results.md): above the goal without every fingertip, the episode
+    # goes on (`goal_without_touch: continue`) instead of ending at reward 0, which
+    # taught a quick two-finger exit; each fingertip that comes into contact pays a
+    # potential-based bonus (`touch_shaping: 1.0`); and three-step returns, as E10.
+    # With all three, E14 met 90% on 5 of 5 seeds, in 50-250 episodes; with the old rule
+    # (`end`, one-step) on 3 of 5, and with any two of the three on at most 4 of 5.
+    task: {reward: all_distal_touch, goal_without_touch: continue, touch_shaping: 1.0}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}, n_step: 3}
     # Evaluated with the cube moved up to 5 mm, as E8: the task has no randomness.
     train: {episodes: 1500, eval: {every: 50, episodes: 20, placement_radius: 0.005}, until: {greedy_success: 0.9}, checkpoint_every: 50}
   e15_three_finger_shaking:
