@@ -151,6 +151,13 @@ pub enum Reason {
     Forced,
 }
 
+impl Reason {
+    /// A stage stopped before it finished (with or without its `latest.safetensors`).
+    pub fn is_incomplete(&self) -> bool {
+        matches!(self, Reason::Incomplete | Reason::IncompleteNoLatest)
+    }
+}
+
 impl std::fmt::Display for Reason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -1542,14 +1549,8 @@ pub fn seed_summary(curs: &[Curriculum], root: &Path) -> anyhow::Result<Vec<Plan
             let k = match st {
                 Some(Status::UpToDate(Outcome::Done)) => "done",
                 Some(Status::UpToDate(Outcome::UntilNotMet)) => "until not met",
-                Some(Status::WouldRun(Reason::Incomplete | Reason::IncompleteNoLatest))
-                    if *active =>
-                {
-                    "running"
-                }
-                Some(Status::WouldRun(Reason::Incomplete | Reason::IncompleteNoLatest)) => {
-                    "incomplete"
-                }
+                Some(Status::WouldRun(r)) if r.is_incomplete() && *active => "running",
+                Some(Status::WouldRun(r)) if r.is_incomplete() => "incomplete",
                 Some(Status::WouldRun(_)) => "to run",
                 Some(Status::Blocked(_)) => "blocked",
                 _ => "other",

@@ -901,14 +901,8 @@ pub fn status(
                 (_, Some(TaskState::Running)) => "running".into(),
                 (_, Some(TaskState::Failed(_))) => "failed".into(),
                 (_, Some(TaskState::Cancelled(_))) => "cancelled".into(),
-                (Status::WouldRun(Reason::Incomplete | Reason::IncompleteNoLatest), _)
-                    if active =>
-                {
-                    "running".into()
-                }
-                (Status::WouldRun(Reason::Incomplete | Reason::IncompleteNoLatest), _) => {
-                    "incomplete".into()
-                }
+                (Status::WouldRun(r), _) if r.is_incomplete() && active => "running".into(),
+                (Status::WouldRun(r), _) if r.is_incomplete() => "incomplete".into(),
                 (Status::Blocked(_), _) => "blocked".into(),
                 _ => "to run".into(),
             };
