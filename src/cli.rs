@@ -150,9 +150,10 @@ pub struct RunArgs {
     /// Rerun this stage (and so everything downstream); repeatable.
     #[arg(long)]
     pub force: Vec<String>,
-    /// Run only this stage (its parents must be up to date).
+    /// Run only this stage; repeatable (`--only e13_add_middle --only e14_three_finger`).
+    /// A stage's parents must be up to date or selected too.
     #[arg(long)]
-    pub only: Option<String>,
+    pub only: Vec<String>,
     /// Run this stage and everything downstream of it.
     #[arg(long = "from")]
     pub from_stage: Option<String>,

@@ -908,7 +908,7 @@ fn job(a: &JobArgs) -> anyhow::Result<i32> {
         job_host()
     );
     let opts = RunOptions {
-        only: Some(a.stage.clone()),
+        only: vec![a.stage.clone()],
         force: if a.force {
             vec![a.stage.clone()]
         } else {

@@ -286,3 +286,39 @@ fn a_second_concurrent_run_of_the_same_curriculum_is_refused() {
         "the lock is released at the end"
     );
 }
+
+#[test]
+fn only_is_repeatable_and_runs_a_selected_chain_in_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("tiny.yaml");
+    std::fs::write(&file, TINY).unwrap();
+    let ck = dir.path().join("ck");
+    // The first two stages, the second after the first, and nothing else.
+    let (code, out) = run(
+        &file,
+        &ck,
+        &["--only", "one_claw", "--only", "random_height"],
+    );
+    assert_eq!(code, 0, "{out}");
+    assert!(ck.join("tiny/one_claw/final.safetensors").exists(), "{out}");
+    assert!(
+        ck.join("tiny/random_height/final.safetensors").exists(),
+        "{out}"
+    );
+    assert!(!ck.join("tiny/add_right").exists(), "not selected: {out}");
+    assert!(
+        !ck.join("tiny/loader_grafts").exists(),
+        "not selected: {out}"
+    );
+    // Selecting a stage whose unselected parent is out of date is a clear error.
+    let (code, out) = run(&file, &ck, &["--only", "two_claws", "--only", "one_claw"]);
+    assert_eq!(code, 2, "{out}");
+    assert!(out.contains("add_right"), "{out}");
+    // Now the graft and the stage after it, together.
+    let (code, out) = run(&file, &ck, &["--only", "add_right", "--only", "two_claws"]);
+    assert_eq!(code, 0, "{out}");
+    assert!(
+        ck.join("tiny/two_claws/final.safetensors").exists(),
+        "{out}"
+    );
+}

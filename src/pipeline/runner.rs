@@ -53,7 +53,8 @@ pub fn install_interrupt_handler() {
 pub struct RunOptions {
     pub dry_run: bool,
     pub force: Vec<String>,
-    pub only: Option<String>,
+    /// `--only` (repeatable); empty selects every stage.
+    pub only: Vec<String>,
     pub from: Option<String>,
     pub jobs: usize,
     pub keep_going: bool,
@@ -306,9 +307,9 @@ pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<
         }
     }
     let mut out: Vec<Planned> = Vec::new();
-    let selected: Option<BTreeSet<String>> = match (&opts.only, &opts.from) {
-        (Some(o), _) => Some([o.clone()].into()),
-        (None, Some(f)) => {
+    let selected: Option<BTreeSet<String>> = match (opts.only.is_empty(), &opts.from) {
+        (false, _) => Some(opts.only.iter().cloned().collect()),
+        (true, Some(f)) => {
             let mut s = descendants(cur, f);
             s.insert(f.clone());
             Some(s)
@@ -461,9 +462,9 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
             Status::UpToDate(o) => {
                 report.up_to_date.push(p.name.clone());
                 // With --only/--from, only the selected stages decide the exit code.
-                let selected = match (&opts.only, &opts.from) {
-                    (Some(only), _) => only == &p.name,
-                    (None, Some(from)) => {
+                let selected = match (opts.only.is_empty(), &opts.from) {
+                    (false, _) => opts.only.contains(&p.name),
+                    (true, Some(from)) => {
                         from == &p.name || descendants(cur, from).contains(&p.name)
                     }
                     _ => true,

@@ -512,7 +512,7 @@ pub fn trial_command(a: &crate::cli::SweepTrialArgs) -> anyhow::Result<i32> {
         p,
         seed,
         &RunOptions {
-            only: Some(sw.stage.clone()),
+            only: vec![sw.stage.clone()],
             jobs: 1,
             root: a.checkpoints.clone(),
             job: true,
