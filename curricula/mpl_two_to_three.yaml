@@ -67,9 +67,12 @@ stages:
     # the same E9 nets, on every seed (docs/results.md, "Session 9").
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}, n_step: 3}
     # Scored by the worst shape, 20 episodes each (the objects are taken in turn, each
-    # evaluation env a fixed share): 18/20 on every shape is the target. No seed has yet
-    # recovered after a collapse past episode 1000 (docs/results.md), hence 1500 episodes.
-    train: {episodes: 1500, eval: {every: 50, episodes: 80, per_object: true}, until: {greedy_success: 0.9}, checkpoint_every: 50}
+    # evaluation env a fixed share): 18/20 on every shape is the target.
+    # A 3000-episode budget (session 11; 1500 before): with 1500, fresh seed 6 ended at
+    # 80% and still climbing. With 3000 (which also makes prioritised replay's beta rise
+    # half as fast, so every seed trains differently), E10 met its target on seeds 1-6,
+    # after 500, 550, 750, 50, 1000 and 950 episodes (docs/results.md, "Session 11").
+    train: {episodes: 3000, eval: {every: 50, episodes: 80, per_object: true}, until: {greedy_success: 0.9}, checkpoint_every: 50}
   e13_add_middle:
     graft: {from: e10_shapes, add: [middle_finger], init: copy}
   e14_three_finger:
