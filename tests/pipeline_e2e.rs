@@ -4,7 +4,7 @@
 mod common;
 use curriculum::checkpoint::Checkpoint;
 use curriculum::pipeline::lock::{Lock, Outcome};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const TINY: &str = r#"name: tiny
@@ -52,16 +52,23 @@ fn run(file: &Path, ck: &Path, extra: &[&str]) -> (i32, String) {
     (o.status.code().unwrap_or(-1), text)
 }
 
+/// A temporary folder holding TINY as `tiny.yaml`, and the checkpoint folder to use
+/// (not created). Keep the folder alive for the test.
+fn tiny_dir() -> (tempfile::TempDir, PathBuf, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("tiny.yaml");
+    std::fs::write(&file, TINY).unwrap();
+    let ck = dir.path().join("ck");
+    (dir, file, ck)
+}
+
 fn lock(ck: &Path) -> Lock {
     Lock::load(&ck.join("tiny/curriculum.lock")).unwrap()
 }
 
 #[test]
 fn tiny_curriculum_end_to_end() {
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("tiny.yaml");
-    std::fs::write(&file, TINY).unwrap();
-    let ck = dir.path().join("ck");
+    let (_dir, file, ck) = tiny_dir();
     let (code, out) = run(&file, &ck, &["--dry-run"]);
     assert_eq!(code, 0, "{out}");
     assert!(out.contains("would run: new"), "{out}");
@@ -262,10 +269,7 @@ stages:
 
 #[test]
 fn a_second_concurrent_run_of_the_same_curriculum_is_refused() {
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("tiny.yaml");
-    std::fs::write(&file, TINY).unwrap();
-    let ck = dir.path().join("ck");
+    let (_dir, file, ck) = tiny_dir();
     std::fs::create_dir_all(ck.join("tiny")).unwrap();
     // A live process holds the run lock (this test's own pid).
     std::fs::write(
@@ -289,10 +293,7 @@ fn a_second_concurrent_run_of_the_same_curriculum_is_refused() {
 
 #[test]
 fn only_is_repeatable_and_runs_a_selected_chain_in_order() {
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("tiny.yaml");
-    std::fs::write(&file, TINY).unwrap();
-    let ck = dir.path().join("ck");
+    let (_dir, file, ck) = tiny_dir();
     // The first two stages, the second after the first, and nothing else.
     let (code, out) = run(
         &file,

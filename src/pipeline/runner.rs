@@ -253,6 +253,19 @@ fn topo(cur: &Curriculum) -> Vec<String> {
     g.topo_order()
 }
 
+/// The stages `--only` (each given) or `--from` (it and everything downstream) select;
+/// `None` when neither is given, i.e. every stage. `--only` wins over `--from`.
+fn selection(cur: &Curriculum, opts: &RunOptions) -> Option<BTreeSet<String>> {
+    if !opts.only.is_empty() {
+        return Some(opts.only.iter().cloned().collect());
+    }
+    opts.from.as_ref().map(|f| {
+        let mut s = descendants(cur, f);
+        s.insert(f.clone());
+        s
+    })
+}
+
 fn descendants(cur: &Curriculum, name: &str) -> BTreeSet<String> {
     let g = super::dag::Graph::from_deps(
         &cur.stages
@@ -307,15 +320,7 @@ pub fn plan(cur: &Curriculum, lock: &Lock, opts: &RunOptions) -> anyhow::Result<
         }
     }
     let mut out: Vec<Planned> = Vec::new();
-    let selected: Option<BTreeSet<String>> = match (opts.only.is_empty(), &opts.from) {
-        (false, _) => Some(opts.only.iter().cloned().collect()),
-        (true, Some(f)) => {
-            let mut s = descendants(cur, f);
-            s.insert(f.clone());
-            Some(s)
-        }
-        _ => None,
-    };
+    let selected = selection(cur, opts);
     let mut forced: BTreeSet<String> = opts.force.iter().cloned().collect();
     if let Some(f) = &opts.from {
         forced.insert(f.clone());
@@ -455,6 +460,7 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
     let lock_path = cdir.join("curriculum.lock");
     let lock = Lock::load(&lock_path)?;
     let planned = plan(cur, &lock, opts)?;
+    let selected = selection(cur, opts);
     let tty = std::io::stdout().is_terminal();
     let mut report = RunReport::default();
     for p in &planned {
@@ -462,14 +468,9 @@ pub fn run(cur: &Curriculum, opts: &RunOptions) -> anyhow::Result<RunReport> {
             Status::UpToDate(o) => {
                 report.up_to_date.push(p.name.clone());
                 // With --only/--from, only the selected stages decide the exit code.
-                let selected = match (opts.only.is_empty(), &opts.from) {
-                    (false, _) => opts.only.contains(&p.name),
-                    (true, Some(from)) => {
-                        from == &p.name || descendants(cur, from).contains(&p.name)
-                    }
-                    _ => true,
-                };
-                if *o == Outcome::UntilNotMet && selected {
+                if *o == Outcome::UntilNotMet
+                    && selected.as_ref().is_none_or(|sel| sel.contains(&p.name))
+                {
                     report.until_not_met.push(p.name.clone());
                 }
             }
