@@ -21,6 +21,10 @@ pub const FORMAT_VERSION: u32 = 1;
 /// `agent.policy_tau` average, in `latest.safetensors` only).
 pub const NETS: [&str; 5] = ["q", "target", "adam.m", "adam.v", "policy"];
 
+/// The groups an exact resume needs besides the counters: the network, its target and
+/// Adam's moments (NETS without the optional `policy` average).
+pub const TRAINING_GROUPS: [&str; 4] = [NETS[0], NETS[1], NETS[2], NETS[3]];
+
 /// One graft (or other surgery) applied on the way to this checkpoint.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LineageEntry {

@@ -1,5 +1,5 @@
 //! `curriculum inspect`: what a checkpoint is and where it came from, as tables or JSON.
-use crate::checkpoint::{Checkpoint, NETS};
+use crate::checkpoint::{Checkpoint, NETS, TRAINING_GROUPS};
 use std::fmt::Write;
 
 /// A simple left-aligned text table.
@@ -100,7 +100,10 @@ pub fn render(ck: &Checkpoint, path: &str, file_hash: &str) -> String {
     let _ = writeln!(
         s,
         "  resume     {}",
-        match (NETS[..4].iter().all(|p| ck.has(p)), m.resume.is_some()) {
+        match (
+            TRAINING_GROUPS.iter().all(|p| ck.has(p)),
+            m.resume.is_some()
+        ) {
             (true, true) => "exact: target, Adam state, RNG and counters stored".to_string(),
             (true, false) => "target and Adam state stored, no RNG/counters".to_string(),
             _ => format!("weights only ({})", groups.join(", ")),
