@@ -44,7 +44,7 @@ pub fn install_interrupt_handler() {
                 eprintln!("\nsecond interrupt: exiting now (the last checkpoint is intact)");
                 std::process::exit(130);
             }
-            eprintln!("\ninterrupt: finishing the current step and writing latest.safetensors ...");
+            eprintln!("\ninterrupt: stopping after the current step; each running stage resumes from its latest.safetensors, its last `checkpoint_every` boundary ...");
         });
     });
 }
@@ -1434,7 +1434,7 @@ fn run_train(sh: &Shared, s: &Stage, p: &Planned, dir: &Path) -> anyhow::Result<
             best,
             best_hash,
         )?;
-        sh.log(&format!("{}: interrupted at episode {next}; latest.safetensors is saved. Run the same command again to resume.", s.name));
+        sh.log(&format!("{}: interrupted; latest.safetensors (episode {next}) is kept and the episodes after it are dropped. Run the same command again to resume from there.", s.name));
         return Ok(StageResult::Interrupted);
     }
     let outcome = if train.until.is_some() && !until_met {
