@@ -44,7 +44,7 @@ pub fn install_interrupt_handler() {
                 eprintln!("\nsecond interrupt: exiting now (the last checkpoint is intact)");
                 std::process::exit(130);
             }
-            eprintln!("\ninterrupt: stopping after the current step; each running stage resumes from its latest.safetensors, its last `checkpoint_every` boundary ...");
+            eprintln!("\ninterrupt: stopping after the current step; each running stage resumes from its latest.safetensors, written at its last checkpoint or evaluation boundary ...");
         });
     });
 }
