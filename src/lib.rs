@@ -2,7 +2,8 @@
 //! with curricula as a YAML DAG of stages and network surgery as a first-class stage.
 //!
 //! Module map: see ../shared/DESIGN.md and docs/architecture.md.
-// `unsafe` is denied everywhere but in src/mujoco/ (the FFI).
+// `unsafe` is denied everywhere but in src/mujoco/ (the FFI) and src/nn/gemm.rs (one
+// bounds-checked call into the matmul kernel).
 #![deny(unsafe_code)]
 
 pub mod agent;

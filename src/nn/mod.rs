@@ -15,7 +15,11 @@ use dfdx::prelude::*;
 use rand::Rng;
 
 pub mod adam;
+// The one `unsafe` outside src/mujoco/: the raw-pointer call into gemm (bounds checked).
+#[allow(unsafe_code)]
+pub mod gemm;
 pub use adam::{Adam, AdamConfig, AdamState};
+use gemm::View;
 
 /// A 2-D runtime-shaped tensor.
 pub type T2 = Tensor<(usize, usize), f32, Cpu>;
@@ -63,13 +67,6 @@ pub fn transpose(data: &[f32], rows: usize, cols: usize) -> Vec<f32> {
         }
     }
     out
-}
-
-/// Host copy of a contiguous tensor (a plain memcpy; `as_vec` walks the strides).
-fn to_host<S: Shape>(t: &Tensor<S, f32, Cpu>) -> Vec<f32> {
-    let mut v = vec![0f32; t.shape().num_elements()];
-    t.copy_into(&mut v);
-    v
 }
 
 /// Matmuls of at least this many multiply-adds are worth a second thread.
@@ -298,9 +295,8 @@ impl Mlp {
         let mut h = x;
         for (i, l) in self.layers.iter().enumerate() {
             save(i, &h);
-            let li = l.wt.shape().0;
-            let t = self.dev.tensor_from_vec(h, (rows, li));
-            let mut z = to_host(&t.matmul(l.wt.clone()));
+            let (li, lo) = (l.wt.shape().0, l.b.shape().0);
+            let mut z = gemm::matmul(View::new(&h, rows, li), View::new(&l.wh, li, lo));
             bias_act(&mut z, &l.bh, i + 1 < n);
             h = z;
         }
@@ -365,21 +361,16 @@ impl Mlp {
             for row in dz.chunks(o) {
                 db.iter_mut().zip(row).for_each(|(d, &g)| *d += g);
             }
-            let dzt = self.dev.tensor_from_vec(dz, (batch, o));
+            let li = l.wt.shape().0;
             let hv = std::mem::take(&mut saved[i]);
-            let ht = self.dev.tensor_from_vec(hv, (batch, l.wt.shape().0));
+            let (vh, vdz) = (View::new(&hv, batch, li), View::new(&dz, batch, o));
             // dWt and dH are independent: run them concurrently (each matmul also uses
             // rayon's pool; two at once keep both cores busier than one 64-row matmul).
-            let li = l.wt.shape().0;
-            let dwt_job = || to_host(&ht.clone().permute::<_, Axes2<1, 0>>().matmul(dzt.clone()));
-            let dzt2 = dzt.clone();
-            let dh_job = move || {
-                (i > 0).then(|| to_host(&dzt2.matmul(l.wt.clone().permute::<_, Axes2<1, 0>>())))
-            };
+            let dwt_job = || gemm::matmul(vh.t(), vdz);
+            let dh_job = || (i > 0).then(|| gemm::matmul(vdz, View::new(&l.wh, li, o).t()));
             let (dh, dwt) = join(batch * li * o >= PARALLEL_MACS, dh_job, dwt_job);
             layers[i] = (dwt, db);
             if let Some(mut d) = dh {
-                let hv = to_host(&ht);
                 // ReLU': the layer input is H_{i-1} = relu(Z_{i-1}), so Z > 0 iff H > 0.
                 d.iter_mut().zip(&hv).for_each(|(d, &h)| {
                     if h <= 0.0 {
