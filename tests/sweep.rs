@@ -308,6 +308,86 @@ fn bad_sweep_files_exit_2_naming_file_and_line() {
     expect_bad("base: tiny.yaml\nstage: tuned\nmethod: random\ntrials: 2\nobjective: greedy\nspace:\n  agent.lr: {uniform: [0.0001, 0.001]}\n", 5, &["train.eval"]);
 }
 
+/// A bayes proposal with `--jobs N` sees a history fixed by the trial number and N, not
+/// by which trial ended first: trial 4 with 2 in flight sees trials 0-2 as finished and
+/// trial 3 as running, whether or not trial 3 has ended by then.
+#[test]
+fn bayes_batches_see_a_fixed_history_whichever_trial_ends_first() {
+    use curriculum::sweep::run::{fixed_lag_history, Proposal, Proposals};
+    let (_dir, f) = setup(
+        "name: b\nbase: tiny.yaml\nstage: tuned\nmethod: bayes\ntrials: 6\ninitial: 2\nseed: 1\n\
+         objective: final\nspace:\n  agent.lr: {uniform: [0.001, 0.01]}\n",
+    );
+    let sw = curriculum::sweep::spec::Sweep::load(&f).unwrap();
+    let props = Proposals {
+        hash: String::new(),
+        trials: (0..5)
+            .map(|k| Proposal {
+                trial: k,
+                point: vec![0.1 * (k + 1) as f64],
+                values: vec![],
+                how: String::new(),
+            })
+            .collect(),
+    };
+    // Trial 1 ended without an objective; trial 3 has ended too, or not.
+    let ended = |upto3: bool| {
+        move |j: usize| match j {
+            0 => Some(Some(0.5)),
+            1 => Some(None),
+            2 => Some(Some(0.7)),
+            3 if upto3 => Some(Some(0.9)),
+            _ => None,
+        }
+    };
+    let want = (
+        vec![(vec![0.1], -0.5), (vec![0.30000000000000004], -0.7)],
+        vec![vec![0.4]],
+    );
+    assert_eq!(
+        fixed_lag_history(&sw, &props, 4, 2, ended(true)),
+        Some(want.clone())
+    );
+    assert_eq!(
+        fixed_lag_history(&sw, &props, 4, 2, ended(false)),
+        Some(want)
+    );
+    // Trial 3 with 2 in flight needs trials 0-1 ended, and trial 2 is a lie whether or not it ended.
+    let (done, running) = fixed_lag_history(&sw, &props, 3, 2, ended(false)).unwrap();
+    assert_eq!((done.len(), running), (1, vec![vec![0.30000000000000004]]));
+    // With 3 in flight, trial 4 waits for nothing past trial 1, and trial 5 waits for trial 2.
+    let (done, running) =
+        fixed_lag_history(&sw, &props, 4, 3, |j| (j < 2).then_some(Some(0.5))).unwrap();
+    assert_eq!((done.len(), running.len()), (2, 2));
+    assert_eq!(
+        fixed_lag_history(&sw, &props, 5, 3, |j| (j < 2).then_some(Some(0.5))),
+        None
+    );
+    // --jobs 1: every earlier trial, finished.
+    let (done, running) = fixed_lag_history(&sw, &props, 4, 1, ended(true)).unwrap();
+    assert_eq!((done.len(), running.len()), (3, 0));
+    assert_eq!(fixed_lag_history(&sw, &props, 4, 1, ended(false)), None);
+}
+
+/// Two fresh runs of one bayes sweep with `--jobs 2` propose the same trials.
+#[test]
+fn a_bayes_sweep_with_two_jobs_proposes_the_same_trials_on_every_run() {
+    let sweep =
+        "name: bj\nbase: tiny.yaml\nstage: tuned\nmethod: bayes\ntrials: 5\ninitial: 2\nseed: 2\n\
+                 objective: episodes\nspace:\n  agent.lr: {log_uniform: [0.0001, 0.01]}\n";
+    let (dir, f) = setup(sweep);
+    let mut params = Vec::new();
+    for run in ["a", "b"] {
+        let ck = dir.path().join(run);
+        let (code, text) = sweep_cli(&f, &ck, &["--jobs", "2"]);
+        assert_eq!(code, 0, "{text}");
+        let rows = csv_rows(&ck.join("tinysweep/sweeps/bj/trials.csv"));
+        assert_eq!(rows.len(), 5, "{text}");
+        params.push(rows.iter().map(|r| r[..2].to_vec()).collect::<Vec<_>>());
+    }
+    assert_eq!(params[0], params[1], "the same trial-for-trial proposals");
+}
+
 fn csv_rows(p: &Path) -> Vec<Vec<String>> {
     std::fs::read_to_string(p)
         .unwrap()

@@ -1,9 +1,12 @@
 //! Runtime-shaped MLP on dfdx tensors, Adam, losses, and named tensors for checkpoints.
 //!
 //! dfdx 0.13's `nn` layers only take compile-time sizes, so the network keeps one
-//! `Tensor<(usize, usize)>` weight and one `Tensor<(usize,)>` bias per layer and runs
-//! `matmul` + `broadcast_like` + `relu`; gradients come from dfdx's autodiff
-//! (`leaky_traced()` on the input, `backward()`, `grads.get(&w)`).
+//! `Tensor<(usize, usize)>` weight and one `Tensor<(usize,)>` bias per layer, plus host
+//! copies of both that are kept equal to them. The forward and the hand-written backward
+//! run their matmuls through [`gemm`] on those copies (the kernel under dfdx's `matmul`,
+//! called the same way, so every product is bit-identical to dfdx's), with bias + ReLU
+//! in host loops; the backward is tested against dfdx's autodiff (`leaky_traced()`,
+//! `backward()`, `grads.get(&w)`: [`Mlp::loss_grads_autodiff`]).
 //!
 //! Internally a layer's weight is stored transposed, `[in, out]`, so the forward is a plain
 //! `x · Wt` (no permuted view). Everything public — [`LayerParams`], named tensors, Adam
@@ -282,7 +285,7 @@ impl Mlp {
         self.forward_host(x.to_vec(), batch, |_, _| {})
     }
 
-    /// Forward on host buffers: per layer one dfdx matmul, then bias + ReLU in a host
+    /// Forward on host buffers: per layer one matmul ([`gemm`]), then bias + ReLU in a host
     /// loop (cheaper than dfdx's broadcast add on runtime shapes). `save(i, h)` sees the
     /// input of layer `i`.
     fn forward_host(
@@ -316,7 +319,7 @@ impl Mlp {
     /// s') pushed through the same forward pass — one 2B-row matmul is faster than two
     /// B-row ones — without contributing to the gradient. `dloss_dq(q, q_extra)`.
     ///
-    /// The backward pass is written by hand (dfdx matmuls, host loops for the bias sum and
+    /// The backward pass is written by hand ([`gemm`] matmuls, host loops for the bias sum and
     /// the ReLU mask) so it uses only the `batch` rows and skips dL/dx; it is checked
     /// against finite differences and against dfdx's autodiff in the tests.
     ///

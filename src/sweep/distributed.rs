@@ -216,13 +216,21 @@ pub fn run(sw: &Sweep, o: &DistOptions, exec: &mut dyn Executor) -> anyhow::Resu
                     .filter(|p| !done.contains_key(&p.trial) && !failed.contains(&p.trial))
                     .map(|p| p.point.clone())
                     .collect();
-                if sw.method == Method::Bayes && k >= sw.initial && in_flight.len() >= o.jobs {
-                    break;
-                }
-                let done_points = done
-                    .iter()
-                    .map(|(t, y)| (props.trials[*t].point.clone(), sw.objective.to_loss(*y)))
-                    .collect();
+                let (done_points, in_flight) = if sw.method == Method::Bayes && k >= sw.initial {
+                    // As the local driver: fixed by k and --jobs, not by which job ended first.
+                    match run::fixed_lag_history(sw, &props, k, o.jobs, |j| {
+                        done.get(&j).map(|y| Some(*y))
+                    }) {
+                        Some(h) => h,
+                        None => break,
+                    }
+                } else {
+                    let done_points = done
+                        .iter()
+                        .map(|(t, y)| (props.trials[*t].point.clone(), sw.objective.to_loss(*y)))
+                        .collect();
+                    (done_points, in_flight)
+                };
                 let p = match run::propose_trial(
                     sampler.as_mut(),
                     sw,

@@ -211,6 +211,34 @@ fn run_trial(
     Ok((trained, false))
 }
 
+/// What the GP sees when it proposes trial `k` of a bayes sweep with `jobs` trials in
+/// flight, fixed by `k` and `jobs` alone so that a sweep proposes the same trials on every
+/// run, whichever trial happens to end first: the trials before `k + 1 - jobs` as finished
+/// (every one of them must have ended: `None` until then), and the `jobs - 1` before `k`
+/// as running (constant liar), even if some have ended by now. With `--jobs 1` that is
+/// every earlier trial, finished. `ended(j)` is `None` while trial `j` runs, else its
+/// objective (`Some(None)`: ended without one, left out of the fit).
+pub fn fixed_lag_history(
+    sw: &Sweep,
+    props: &Proposals,
+    k: usize,
+    jobs: usize,
+    ended: impl Fn(usize) -> Option<Option<f64>>,
+) -> Option<(Vec<(Vec<f64>, f64)>, Vec<Vec<f64>>)> {
+    let cut = (k + 1).saturating_sub(jobs.max(1)).min(k);
+    let mut done = Vec::with_capacity(cut);
+    for j in 0..cut {
+        if let Some(y) = ended(j)? {
+            done.push((props.trials[j].point.clone(), sw.objective.to_loss(y)));
+        }
+    }
+    let running = props.trials[cut..k]
+        .iter()
+        .map(|p| p.point.clone())
+        .collect();
+    Some((done, running))
+}
+
 /// Trial `k`'s proposal, given the finished trials (point, loss) and the running ones'
 /// points (every recorded proposal counts as tried); `Err(message)` once the sampler has
 /// nothing left to propose.
@@ -393,13 +421,27 @@ pub fn run(sw: &Sweep, opts: &SweepOptions) -> anyhow::Result<SweepReport> {
                 let p = match props.trials.get(k) {
                     Some(p) => p.clone(),
                     None => {
-                        let done_points = done
-                            .iter()
-                            .filter_map(|(k, y)| {
-                                Some((props.trials[*k].point.clone(), sw.objective.to_loss((*y)?)))
-                            })
-                            .collect();
-                        let running = running.values().cloned().collect();
+                        let ended = |j| done.get(&j).copied();
+                        let (done_points, running) =
+                            if sw.method == sampler::Method::Bayes && k >= sw.initial {
+                                let Some(h) = fixed_lag_history(sw, &props, k, jobs, ended) else {
+                                    // An earlier trial the proposal must see has not ended yet.
+                                    break;
+                                };
+                                h
+                            } else {
+                                // Grid, random and bayes's first points ignore the history.
+                                let done_points = done
+                                    .iter()
+                                    .filter_map(|(j, y)| {
+                                        Some((
+                                            props.trials[*j].point.clone(),
+                                            sw.objective.to_loss((*y)?),
+                                        ))
+                                    })
+                                    .collect();
+                                (done_points, running.values().cloned().collect())
+                            };
                         let p = match propose_trial(
                             sampler.as_mut(),
                             sw,
