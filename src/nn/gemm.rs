@@ -121,8 +121,9 @@ mod tests {
         v.iter().map(|x| x.to_bits()).collect()
     }
 
-    /// Every product the network takes (forward, dWt = Hᵀ·dZ, dH = dZ·Wtᵀ), at the
-    /// shapes of the shipped nets, equals dfdx's `matmul` to the bit, on 1 and 2 threads.
+    /// Every product the network takes (forward, dWt = Hᵀ·dZ, dH = dZ·Wtᵀ), at shapes of
+    /// the E8 nets (acting, batch-64 and 128-row updates) and a small odd one, equals
+    /// dfdx's `matmul` to the bit, on 1 and 2 threads.
     #[test]
     fn products_equal_dfdx_matmul_to_the_bit() {
         let dev = Cpu::default();

@@ -211,6 +211,9 @@ fn run_trial(
     Ok((trained, false))
 }
 
+/// The finished trials (point, loss) and the running trials' points a proposal sees.
+pub type GpView = (Vec<(Vec<f64>, f64)>, Vec<Vec<f64>>);
+
 /// What the GP sees when it proposes trial `k` of a bayes sweep with `jobs` trials in
 /// flight, fixed by `k` and `jobs` alone so that a sweep proposes the same trials on every
 /// run, whichever trial happens to end first: the trials before `k + 1 - jobs` as finished
@@ -224,7 +227,7 @@ pub fn fixed_lag_history(
     k: usize,
     jobs: usize,
     ended: impl Fn(usize) -> Option<Option<f64>>,
-) -> Option<(Vec<(Vec<f64>, f64)>, Vec<Vec<f64>>)> {
+) -> Option<GpView> {
     let cut = (k + 1).saturating_sub(jobs.max(1)).min(k);
     let mut done = Vec::with_capacity(cut);
     for j in 0..cut {
