@@ -210,12 +210,6 @@ pub fn run(sw: &Sweep, o: &DistOptions, exec: &mut dyn Executor) -> anyhow::Resu
         if failed.is_empty() && !ancestors_failed {
             while !exhausted && props.trials.len() < sw.trials {
                 let k = props.trials.len();
-                let in_flight: Vec<Vec<f64>> = props
-                    .trials
-                    .iter()
-                    .filter(|p| !done.contains_key(&p.trial) && !failed.contains(&p.trial))
-                    .map(|p| p.point.clone())
-                    .collect();
                 let (done_points, in_flight) = if sw.method == Method::Bayes && k >= sw.initial {
                     // As the local driver: fixed by k and --jobs, not by which job ended first.
                     match run::fixed_lag_history(sw, &props, k, o.jobs, |j| {
@@ -228,6 +222,12 @@ pub fn run(sw: &Sweep, o: &DistOptions, exec: &mut dyn Executor) -> anyhow::Resu
                     let done_points = done
                         .iter()
                         .map(|(t, y)| (props.trials[*t].point.clone(), sw.objective.to_loss(*y)))
+                        .collect();
+                    let in_flight = props
+                        .trials
+                        .iter()
+                        .filter(|p| !done.contains_key(&p.trial) && !failed.contains(&p.trial))
+                        .map(|p| p.point.clone())
                         .collect();
                     (done_points, in_flight)
                 };

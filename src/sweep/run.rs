@@ -228,7 +228,7 @@ pub fn fixed_lag_history(
     jobs: usize,
     ended: impl Fn(usize) -> Option<Option<f64>>,
 ) -> Option<GpView> {
-    let cut = (k + 1).saturating_sub(jobs.max(1)).min(k);
+    let cut = (k + 1).saturating_sub(jobs.max(1));
     let mut done = Vec::with_capacity(cut);
     for j in 0..cut {
         if let Some(y) = ended(j)? {
