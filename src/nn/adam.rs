@@ -190,27 +190,22 @@ fn adam_slice(
     }
 }
 
-/// Large layers are split over the machine's threads (element-wise, so the result does
-/// not depend on the split).
+/// Large layers are split over rayon's pool (element-wise, so the result does not depend
+/// on the split; the pool's size follows the `threads` knob, docs/performance.md).
+/// Neither a thread spawn nor `available_parallelism` (which reads cgroup files) per call:
+/// this runs for every layer of every update.
 fn adam_par(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: [f32; 4]) {
-    let threads = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1)
-        .min(4);
+    use rayon::prelude::*;
+    let threads = rayon::current_num_threads().min(4);
     if threads < 2 || p.len() < 1 << 16 {
         return adam_slice(p, g, m, v, c);
     }
     let chunk = p.len().div_ceil(threads);
-    std::thread::scope(|s| {
-        for (((p, g), m), v) in p
-            .chunks_mut(chunk)
-            .zip(g.chunks(chunk))
-            .zip(m.chunks_mut(chunk))
-            .zip(v.chunks_mut(chunk))
-        {
-            s.spawn(move || adam_slice(p, g, m, v, c));
-        }
-    });
+    p.par_chunks_mut(chunk)
+        .zip(g.par_chunks(chunk))
+        .zip(m.par_chunks_mut(chunk))
+        .zip(v.par_chunks_mut(chunk))
+        .for_each(|(((p, g), m), v)| adam_slice(p, g, m, v, c));
 }
 
 #[cfg(test)]

@@ -75,23 +75,21 @@ pub fn transpose(data: &[f32], rows: usize, cols: usize) -> Vec<f32> {
 /// Matmuls of at least this many multiply-adds are worth a second thread.
 pub(crate) const PARALLEL_MACS: usize = 1 << 21;
 
-/// Run `a` and `b` concurrently (on a scoped thread) when `parallel`, else in sequence.
+/// Run `a` and `b` concurrently on rayon's pool when `parallel`, else in sequence.
 /// Used to run two independent matmuls at once: each also uses rayon's pool, and two at
-/// once keep both cores busier than one small-m matmul.
-pub fn join<A: Send, B>(
+/// once keep both cores busier than one small-m matmul. (`rayon::join`, not a thread
+/// spawned per call: a spawn costs tens of µs, several times per update.) A panic in
+/// either is raised again here, as a scoped thread's would be.
+pub fn join<A: Send, B: Send>(
     parallel: bool,
     a: impl FnOnce() -> A + Send,
-    b: impl FnOnce() -> B,
+    b: impl FnOnce() -> B + Send,
 ) -> (A, B) {
     if !parallel {
         let x = a();
         return (x, b());
     }
-    std::thread::scope(|s| {
-        let h = s.spawn(a);
-        let y = b();
-        (h.join().expect("matmul thread panicked"), y)
-    })
+    rayon::join(a, b)
 }
 
 /// `z += b` per row, then ReLU when `relu`.
