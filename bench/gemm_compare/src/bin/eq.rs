@@ -1,77 +1,9 @@
 //! Bit-equality of gemm 0.19 against 0.15.5 on random full-precision data, odd shapes,
 //! transposed operands (stride swaps, as src/nn/gemm.rs's `.t()`), 1 and 2 threads.
-//! Prints each differing case and a count.
+//! Prints the first 40 differing cases and a count.
+use gemm_compare::{differing, matmul, Operand, Release};
 use rand::{Rng, SeedableRng};
-fn call(
-    v: u8,
-    m: usize,
-    n: usize,
-    k: usize,
-    dst: &mut [f32],
-    lhs: &[f32],
-    lcs: isize,
-    lrs: isize,
-    rhs: &[f32],
-    rcs: isize,
-    rrs: isize,
-    th: usize,
-) {
-    unsafe {
-        if v == 15 {
-            gemm15::gemm(
-                m,
-                n,
-                k,
-                dst.as_mut_ptr(),
-                1,
-                n as isize,
-                false,
-                lhs.as_ptr(),
-                lcs,
-                lrs,
-                rhs.as_ptr(),
-                rcs,
-                rrs,
-                0.0,
-                1.0,
-                false,
-                false,
-                false,
-                if th > 1 {
-                    gemm15::Parallelism::Rayon(th)
-                } else {
-                    gemm15::Parallelism::None
-                },
-            );
-        } else {
-            gemm19::gemm(
-                m,
-                n,
-                k,
-                dst.as_mut_ptr(),
-                1,
-                n as isize,
-                false,
-                lhs.as_ptr(),
-                lcs,
-                lrs,
-                rhs.as_ptr(),
-                rcs,
-                rrs,
-                0.0,
-                1.0,
-                false,
-                false,
-                false,
-                if th > 1 {
-                    gemm19::Parallelism::Rayon(th)
-                } else {
-                    gemm19::Parallelism::None
-                },
-            );
-        }
-    }
-}
+
 fn main() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let dims = [
@@ -90,26 +22,16 @@ fn main() {
             .collect();
         let b: Vec<f32> = (0..k * n).map(|_| rng.gen_range(-1.0f32..1.0)).collect();
         for &(ta, tb) in &[(false, false), (true, false), (false, true)] {
-            // a stored [m,k] row-major (cs 1, rs k) or [k,m] row-major read transposed (cs m, rs 1)
-            let (lcs, lrs) = if ta { (m as isize, 1) } else { (1, k as isize) };
-            let (rcs, rrs) = if tb { (k as isize, 1) } else { (1, n as isize) };
+            let (lhs, rhs) = (Operand::new(&a, m, k, ta), Operand::new(&b, k, n, tb));
             for th in [1, 2] {
                 let mut c15 = vec![0f32; m * n];
                 let mut c19 = vec![1f32; m * n];
-                call(15, m, n, k, &mut c15, &a, lcs, lrs, &b, rcs, rrs, th);
-                call(19, m, n, k, &mut c19, &a, lcs, lrs, &b, rcs, rrs, th);
+                matmul(Release::V015, (m, k, n), &mut c15, &lhs, &rhs, th);
+                matmul(Release::V019, (m, k, n), &mut c19, &lhs, &rhs, th);
                 cases += 1;
-                if c15
-                    .iter()
-                    .zip(&c19)
-                    .any(|(x, y)| x.to_bits() != y.to_bits())
-                {
+                let nd = differing(&c15, &c19);
+                if nd > 0 {
                     bad += 1;
-                    let nd = c15
-                        .iter()
-                        .zip(&c19)
-                        .filter(|(x, y)| x.to_bits() != y.to_bits())
-                        .count();
                     if bad <= 40 {
                         println!(
                             "DIFF m={m} k={k} n={n} ta={ta} tb={tb} th={th}: {nd}/{} differ",
