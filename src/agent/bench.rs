@@ -50,6 +50,29 @@ pub fn matmul_gflops(m: usize, k: usize, n: usize, iters: usize) -> f64 {
     2.0 * (m * k * n * iters) as f64 / t.elapsed().as_secs_f64() / 1e9
 }
 
+/// Throughput of the network's own matmul (`nn::gemm`, the fixed-order kernel) for
+/// `[m, k] x [k, n]` with the operands as the network passes them: `"fwd"` H·W,
+/// `"dw"` Hᵀ·dZ (H is `[k, m]`), `"dh"` dZ·Wᵀ (W is `[n, k]`); GFLOP/s.
+pub fn kernel_gflops(m: usize, k: usize, n: usize, form: &str, iters: usize) -> f64 {
+    use crate::nn::gemm::{matmul_into, View};
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let a: Vec<f32> = (0..m * k).map(|_| rng.gen_range(-1.0..1.0)).collect();
+    let b: Vec<f32> = (0..k * n).map(|_| rng.gen_range(-1.0..1.0)).collect();
+    let mut out = vec![0f32; m * n];
+    let (va, vb) = match form {
+        "fwd" => (View::new(&a, m, k), View::new(&b, k, n)),
+        "dw" => (View::new(&a, k, m).t(), View::new(&b, k, n)),
+        _ => (View::new(&a, m, k), View::new(&b, n, k).t()),
+    };
+    matmul_into(va, vb, &mut out);
+    let t = Instant::now();
+    for _ in 0..iters {
+        matmul_into(va, vb, &mut out);
+        std::hint::black_box(&out);
+    }
+    2.0 * (m * k * n * iters) as f64 / t.elapsed().as_secs_f64() / 1e9
+}
+
 /// Run the agent benchmark; returns printable lines.
 pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
     let mut lines = Vec::new();
@@ -83,12 +106,23 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
     for _ in 0..5 {
         agent.learn(0.5);
     }
-    let t = Instant::now();
-    for _ in 0..opts.updates {
-        agent.learn(0.5);
+    // Interleaved blocks, fixed kernel then the reference (gemm 0.15), so both see the
+    // same machine load; the median block of each.
+    let rounds = 8;
+    let block = opts.updates.div_ceil(rounds).max(1);
+    let mut per = [Vec::new(), Vec::new()];
+    for _ in 0..rounds {
+        for (j, reference) in [false, true].into_iter().enumerate() {
+            crate::nn::gemm::use_reference_kernel(reference);
+            let t = Instant::now();
+            for _ in 0..block {
+                agent.learn(0.5);
+            }
+            per[j].push(block as f64 / t.elapsed().as_secs_f64());
+        }
     }
-    let dt = t.elapsed().as_secs_f64();
-    let ups = opts.updates as f64 / dt;
+    crate::nn::gemm::use_reference_kernel(false);
+    let [ups, ups_ref] = per.map(|mut v| median(&mut v));
     // FLOPs per update: forward on s (traced) + backward (~2x forward) + two forwards on s'.
     let fwd: f64 = agent
         .online()
@@ -99,7 +133,11 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
     let gflops = 5.0 * fwd * ups / 1e9;
     lines.push(format!(
         "ddqn update (online fwd+bwd, online+target fwd on s', priorities, Adam): {ups:.1} updates/s ({:.2} ms each, ~{gflops:.1} GFLOP/s)",
-        1e3 * dt / opts.updates as f64
+        1e3 / ups
+    ));
+    lines.push(format!(
+        "  the same with the reference kernel (gemm 0.15, as dfdx), interleaved: {ups_ref:.1} updates/s; fixed/reference {:.2}x (medians of {rounds} blocks of {block})",
+        ups / ups_ref
     ));
     let peak_64 = matmul_gflops(64, 1024, 1024, 200);
     let peak_128 = matmul_gflops(128, 1024, 1024, 100);
@@ -108,17 +146,55 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
         "dfdx matmul: [64,1024]x[1024,1024] {peak_64:.1} GFLOP/s, [128,1024]x[1024,1024] {peak_128:.1}, [1024,1024]x[1024,1024] {peak_big:.1} GFLOP/s; the update runs at {:.0}% of the 1024^3 rate",
         100.0 * gflops / peak_big
     ));
+    let shapes = [
+        (1, 1024, 1024, "fwd"),
+        (8, 1024, 1024, "fwd"),
+        (128, 1024, 1024, "fwd"),
+        (128, 1024, 21, "fwd"),
+        (1024, 64, 1024, "dw"),
+        (64, 1024, 1024, "dh"),
+    ];
+    let figs: Vec<String> = shapes
+        .iter()
+        .map(|&(m, k, n, form)| {
+            let iters = (4e8 / (2 * m * k * n) as f64).clamp(10.0, 1000.0) as usize;
+            let mut per = [Vec::new(), Vec::new()];
+            for _ in 0..5 {
+                for (j, reference) in [false, true].into_iter().enumerate() {
+                    crate::nn::gemm::use_reference_kernel(reference);
+                    per[j].push(kernel_gflops(m, k, n, form, iters));
+                }
+            }
+            crate::nn::gemm::use_reference_kernel(false);
+            let [ours, theirs] = per.map(|mut v| median(&mut v));
+            format!("{form} [{m},{k}]x[{k},{n}] {ours:.1} (ref {theirs:.1})")
+        })
+        .collect();
+    lines.push(format!(
+        "network matmul (nn::gemm, {:?} kernel; ref = gemm 0.15, interleaved), GFLOP/s: {}",
+        crate::nn::fixed::Kernel::detect(),
+        figs.join(", ")
+    ));
     for k in [1usize, 8, 32] {
         let obs: Vec<f32> = (0..k * n_in).map(|_| rng.gen_range(-1.0..1.0)).collect();
         let eps = vec![vec![0.1; layout.n_actuators()]; k];
         agent.act(&obs, Some(&eps));
-        let t = Instant::now();
-        for _ in 0..opts.act_iters {
-            std::hint::black_box(agent.act(&obs, Some(&eps)));
+        let iters = opts.act_iters.div_ceil(rounds).max(1);
+        let mut per = [Vec::new(), Vec::new()];
+        for _ in 0..rounds {
+            for (j, reference) in [false, true].into_iter().enumerate() {
+                crate::nn::gemm::use_reference_kernel(reference);
+                let t = Instant::now();
+                for _ in 0..iters {
+                    std::hint::black_box(agent.act(&obs, Some(&eps)));
+                }
+                per[j].push(t.elapsed().as_secs_f64() * 1e6 / iters as f64);
+            }
         }
-        let us = t.elapsed().as_secs_f64() * 1e6 / opts.act_iters as f64;
+        crate::nn::gemm::use_reference_kernel(false);
+        let [us, us_ref] = per.map(|mut v| median(&mut v));
         lines.push(format!(
-            "act (batched forward + eps-greedy) for {k:>2} states: {us:.1} us"
+            "act (batched forward + eps-greedy) for {k:>2} states: {us:.1} us (reference kernel {us_ref:.1} us)"
         ));
     }
     // The E1 net (11-1024-512-9) for comparison.
@@ -163,6 +239,11 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
         ops / 1e6
     ));
     lines
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 fn rayon_threads() -> usize {

@@ -1,22 +1,35 @@
-//! The network's matmuls on host buffers: `gemm` 0.15 (the kernel under dfdx 0.13's CPU
-//! matmul) called with exactly the arguments dfdx passes it — the same strides, `alpha`,
-//! `beta`, `read_dst = false` and `Parallelism::Rayon(rayon::current_num_threads())` — so
-//! every product is bit-identical to `Tensor::matmul`, without dfdx's per-call output
-//! allocation, zero fill and copy back to the host. The weights stay in the dfdx tensors;
-//! the GEMM reads their host copies, which are kept equal to them (`nn::Layer`).
+//! The network's matmuls on host buffers, with [`fixed`](super::fixed)'s kernel: every
+//! output element is one fused multiply-add chain in a fixed order, so a result has the
+//! same bits on every CPU (AVX-512, AVX2 or neither) and thread count.
 //!
-//! gemm splits output tiles among threads, never the reduction, so the thread count does
-//! not change a result either (tested below against dfdx).
+//! The previous kernel, `gemm` 0.15 (the one under dfdx 0.13's CPU matmul) called with
+//! exactly the arguments dfdx passes it, is kept as a reference for `bench agent`'s A/B
+//! ([`use_reference_kernel`]); it sums blocked partial products, so its bits differ from
+//! the fixed kernel's in the last places (tested below to stay within rounding).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+static REFERENCE: AtomicBool = AtomicBool::new(false);
+
+/// Benchmarks only: route every network matmul through gemm 0.15 (`true`) or the fixed
+/// kernel (`false`, the default), process-wide.
+pub fn use_reference_kernel(on: bool) {
+    REFERENCE.store(on, Ordering::SeqCst);
+}
+
+fn reference() -> bool {
+    REFERENCE.load(Ordering::Relaxed)
+}
 
 /// A strided, read-only view of an `rows x cols` matrix in `data`.
 #[derive(Clone, Copy, Debug)]
 pub struct View<'a> {
-    data: &'a [f32],
-    rows: usize,
-    cols: usize,
+    pub(super) data: &'a [f32],
+    pub(super) rows: usize,
+    pub(super) cols: usize,
     /// Row and column strides, in elements.
-    rs: usize,
-    cs: usize,
+    pub(super) rs: usize,
+    pub(super) cs: usize,
 }
 
 impl<'a> View<'a> {
@@ -30,6 +43,11 @@ impl<'a> View<'a> {
             rs: cols,
             cs: 1,
         }
+    }
+
+    /// Element (r, c).
+    pub fn at(&self, r: usize, c: usize) -> f32 {
+        self.data[r * self.rs + c * self.cs]
     }
 
     /// The transpose (a stride swap, no copy).
@@ -46,15 +64,34 @@ impl<'a> View<'a> {
 
 /// `out = a · b`, `out` row-major `a.rows x b.cols` (overwritten, not read).
 pub fn matmul_into(a: View, b: View, out: &mut [f32]) {
+    if !checked(a, b, out) {
+        return;
+    }
+    if reference() {
+        reference_into(a, b, out);
+    } else {
+        super::fixed::matmul(
+            super::fixed::Kernel::detect(),
+            a,
+            b,
+            out,
+            rayon::current_num_threads(),
+        );
+    }
+}
+
+/// Checks shapes and bounds; `false` when there is nothing left to compute (an empty
+/// output, or `k == 0`, whose zero output is written here).
+fn checked(a: View, b: View, out: &mut [f32]) -> bool {
     let (m, k, n) = (a.rows, a.cols, b.cols);
     assert_eq!(b.rows, k, "matmul: inner dimensions");
     assert_eq!(out.len(), m * n, "matmul: output length");
     if m == 0 || n == 0 {
-        return;
+        return false;
     }
     if k == 0 {
         out.fill(0.0);
-        return;
+        return false;
     }
     // Every element the kernel reads lies inside its slice.
     for v in [&a, &b] {
@@ -63,6 +100,12 @@ pub fn matmul_into(a: View, b: View, out: &mut [f32]) {
             "matmul: view out of bounds"
         );
     }
+    true
+}
+
+/// gemm 0.15 with dfdx's arguments (`checked` shapes).
+fn reference_into(a: View, b: View, out: &mut [f32]) {
+    let (m, k, n) = (a.rows, a.cols, b.cols);
     // SAFETY: the bounds were checked above; `out` is exclusively borrowed and does not
     // alias `a` or `b` (both shared borrows).
     unsafe {
@@ -90,6 +133,35 @@ pub fn matmul_into(a: View, b: View, out: &mut [f32]) {
     }
 }
 
+/// `a · w` in a new row-major buffer for a weight matrix `w` (`a.cols x n`, row-major)
+/// that is also given as [`fixed::pack`](super::fixed::pack)'s panels, `packed`: the
+/// kernel reads those (the reference kernel reads `w`).
+pub fn matmul_weights(a: View, w: &[f32], packed: &[f32], n: usize) -> Vec<f32> {
+    if reference() {
+        return matmul(a, View::new(w, a.cols, n));
+    }
+    let mut out = vec![0f32; a.rows * n];
+    if a.rows == 0 || n == 0 {
+        return out;
+    }
+    assert!(
+        a.cols == 0 || (a.rows - 1) * a.rs + (a.cols - 1) * a.cs < a.data.len(),
+        "matmul: view out of bounds"
+    );
+    if a.cols == 0 {
+        return out;
+    }
+    super::fixed::matmul_packed(
+        super::fixed::Kernel::detect(),
+        a,
+        packed,
+        n,
+        &mut out,
+        rayon::current_num_threads(),
+    );
+    out
+}
+
 /// `a · b` in a new row-major buffer.
 pub fn matmul(a: View, b: View) -> Vec<f32> {
     let mut out = vec![0f32; a.rows * b.cols];
@@ -99,7 +171,7 @@ pub fn matmul(a: View, b: View) -> Vec<f32> {
 
 #[cfg(test)]
 mod tests {
-    use super::{matmul, matmul_into, View};
+    use super::{matmul, matmul_into, matmul_weights, View};
     use dfdx::prelude::{Axes2, Cpu, PermuteTo, TensorFromVec, TryMatMul};
     use rand::{Rng, SeedableRng};
 
@@ -122,10 +194,11 @@ mod tests {
     }
 
     /// Every product the network takes (forward, dWt = Hᵀ·dZ, dH = dZ·Wtᵀ), at shapes of
-    /// the E8 nets (acting, batch-64 and 128-row updates) and a small odd one, equals
-    /// dfdx's `matmul` to the bit, on 1 and 2 threads.
+    /// the E8 nets (acting, batch-64 and 128-row updates) and a small odd one: the
+    /// reference kernel equals dfdx's `matmul` to the bit, and the fixed kernel (plain
+    /// and with packed weights) agrees with it to rounding, on 1 and 2 threads.
     #[test]
-    fn products_equal_dfdx_matmul_to_the_bit() {
+    fn products_match_dfdx_matmul() {
         let dev = Cpu::default();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         // (rows, in, out)
@@ -148,23 +221,43 @@ mod tests {
             let want_fwd = th.clone().matmul(tw.clone()).as_vec();
             let want_dw = th.permute::<_, Axes2<1, 0>>().matmul(tdz.clone()).as_vec();
             let want_dh = tdz.matmul(tw.permute::<_, Axes2<1, 0>>()).as_vec();
+            let mut packed = Vec::new();
+            crate::nn::fixed::pack(&w, i, o, &mut packed);
             for threads in [1, 2] {
                 let pool = rayon::ThreadPoolBuilder::new()
                     .num_threads(threads)
                     .build()
                     .unwrap();
-                let (fwd, dw, dh) = pool.install(|| {
-                    let (vh, vw, vdz) = (
-                        View::new(&h, r, i),
-                        View::new(&w, i, o),
-                        View::new(&dz, r, o),
-                    );
-                    (matmul(vh, vw), matmul(vh.t(), vdz), matmul(vdz, vw.t()))
-                });
+                let (vh, vw, vdz) = (
+                    View::new(&h, r, i),
+                    View::new(&w, i, o),
+                    View::new(&dz, r, o),
+                );
+                let reference = |a: View, b: View| {
+                    let mut out = vec![0f32; a.rows * b.cols];
+                    if super::checked(a, b, &mut out) {
+                        super::reference_into(a, b, &mut out);
+                    }
+                    out
+                };
                 let at = format!("{r}x{i}x{o}, {threads} thread(s)");
-                assert_eq!(bits(&fwd), bits(&want_fwd), "forward {at}");
-                assert_eq!(bits(&dw), bits(&want_dw), "dW {at}");
-                assert_eq!(bits(&dh), bits(&want_dh), "dH {at}");
+                pool.install(|| {
+                    assert_eq!(bits(&reference(vh, vw)), bits(&want_fwd), "ref forward {at}");
+                    assert_eq!(bits(&reference(vh.t(), vdz)), bits(&want_dw), "ref dW {at}");
+                    assert_eq!(bits(&reference(vdz, vw.t())), bits(&want_dh), "ref dH {at}");
+                    let close = |got: &[f32], want: &[f32], k: usize, what: &str| {
+                        assert_eq!(got.len(), want.len());
+                        // |error| <= k * eps * sum|a||b| <= k * eps * k (entries in [-1, 1])
+                        let tol = 2.0 * (k as f32) * (k as f32) * f32::EPSILON;
+                        for (g, w) in got.iter().zip(want) {
+                            assert!((g - w).abs() <= tol, "{what} {at}: {g} vs {w}");
+                        }
+                    };
+                    close(&matmul(vh, vw), &want_fwd, i, "forward");
+                    close(&matmul_weights(vh, &w, &packed, o), &want_fwd, i, "packed forward");
+                    close(&matmul(vh.t(), vdz), &want_dw, r, "dW");
+                    close(&matmul(vdz, vw.t()), &want_dh, o, "dH");
+                });
             }
         }
     }

@@ -18,7 +18,10 @@ use dfdx::prelude::*;
 use rand::Rng;
 
 pub mod adam;
-// The one `unsafe` outside src/mujoco/: the raw-pointer call into gemm (bounds checked).
+// The `unsafe` outside src/mujoco/: the matmul kernel's raw pointers and SIMD intrinsics
+// (bounds checked in `gemm::matmul_into`).
+#[allow(unsafe_code)]
+pub mod fixed;
 #[allow(unsafe_code)]
 pub mod gemm;
 pub use adam::{Adam, AdamConfig, AdamState};
@@ -111,6 +114,19 @@ struct Layer {
     /// them into the tensors; the bias add runs on the host.
     wh: Vec<f32>,
     bh: Vec<f32>,
+    /// `wh` in the matmul kernel's panel layout ([`fixed::pack`]), repacked whenever
+    /// `wh` changes: the forward reads the weights from here.
+    wp: Vec<f32>,
+}
+
+impl Layer {
+    /// Copy the host weights into the tensors and the packed copy.
+    fn sync(&mut self) {
+        self.wt.copy_from(&self.wh);
+        self.b.copy_from(&self.bh);
+        let (i, o) = (self.wt.shape().0, self.b.shape().0);
+        fixed::pack(&self.wh, i, o, &mut self.wp);
+    }
 }
 
 /// Gradients of all parameters, in the internal layout (`wt` is `[in, out]`).
@@ -209,11 +225,14 @@ impl Mlp {
             let wh = transpose(&p.weight, p.outputs, p.inputs);
             let wt = dev.tensor_from_vec(wh.clone(), (p.inputs, p.outputs));
             let b = dev.tensor_from_vec(p.bias.clone(), (p.outputs,));
+            let mut wp = Vec::new();
+            fixed::pack(&wh, p.inputs, p.outputs, &mut wp);
             layers.push(Layer {
                 wt,
                 b,
                 wh,
                 bh: p.bias,
+                wp,
             });
         }
         Ok(Mlp { dev, layers })
@@ -272,8 +291,7 @@ impl Mlp {
             for (a, &b) in l.wh.iter_mut().zip(&o.wh).chain(l.bh.iter_mut().zip(&o.bh)) {
                 *a += tau * (b - *a);
             }
-            l.wt.copy_from(&l.wh);
-            l.b.copy_from(&l.bh);
+            l.sync();
         }
     }
 
@@ -297,7 +315,7 @@ impl Mlp {
         for (i, l) in self.layers.iter().enumerate() {
             save(i, &h);
             let (li, lo) = (l.wt.shape().0, l.b.shape().0);
-            let mut z = gemm::matmul(View::new(&h, rows, li), View::new(&l.wh, li, lo));
+            let mut z = gemm::matmul_weights(View::new(&h, rows, li), &l.wh, &l.wp, lo);
             bias_act(&mut z, &l.bh, i + 1 < n);
             h = z;
         }
@@ -428,8 +446,7 @@ impl Mlp {
     pub(crate) fn update_params(&mut self, mut f: impl FnMut(usize, &mut [f32], &mut [f32])) {
         for (i, l) in self.layers.iter_mut().enumerate() {
             f(i, &mut l.wh, &mut l.bh);
-            l.wt.copy_from(&l.wh);
-            l.b.copy_from(&l.bh);
+            l.sync();
         }
     }
 
