@@ -73,6 +73,29 @@ pub fn kernel_gflops(m: usize, k: usize, n: usize, form: &str, iters: usize) -> 
     2.0 * (m * k * n * iters) as f64 / t.elapsed().as_secs_f64() / 1e9
 }
 
+/// Elements of `[m, k] x [k, n]` products, in the network's three orientations
+/// (forward, dW, dH), where the fixed kernel's bits differ from the reference's
+/// (gemm 0.15): `(differing, total)`.
+pub fn bits_vs_reference(shapes: &[(usize, usize, usize)]) -> (usize, usize) {
+    use crate::nn::gemm::{matmul, reference_matmul, View};
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let (mut differ, mut total) = (0, 0);
+    for &(m, k, n) in shapes {
+        let a: Vec<f32> = (0..m * k).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        let b: Vec<f32> = (0..k * n).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        for (va, vb) in [
+            (View::new(&a, m, k), View::new(&b, k, n)),
+            (View::new(&a, k, m).t(), View::new(&b, k, n)),
+            (View::new(&a, m, k), View::new(&b, n, k).t()),
+        ] {
+            let (x, y) = (matmul(va, vb), reference_matmul(va, vb));
+            differ += x.iter().zip(&y).filter(|(p, q)| p.to_bits() != q.to_bits()).count();
+            total += x.len();
+        }
+    }
+    (differ, total)
+}
+
 /// Run the agent benchmark; returns printable lines.
 pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
     let mut lines = Vec::new();
@@ -171,9 +194,41 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
         })
         .collect();
     lines.push(format!(
-        "network matmul (nn::gemm, {:?} kernel; ref = gemm 0.15, interleaved), GFLOP/s: {}",
-        crate::nn::fixed::Kernel::detect(),
+        "network matmul (nn::gemm, {} kernel; ref = gemm 0.15, interleaved), GFLOP/s: {}",
+        crate::nn::fixed::Kernel::detect().name(),
         figs.join(", ")
+    ));
+    // The products of the 256-256 nets (E8-E15: 15 or 21 inputs, 21 or 30 outputs,
+    // batch 64 or 128, s and s' in one pass, acting for 2 envs), of the 1024-1024 net,
+    // and of single rows.
+    let groups: [(&str, &[(usize, usize, usize)]); 3] = [
+        (
+            "256-256 nets, 2 to 256 rows",
+            &[
+                (2, 15, 256),
+                (2, 256, 256),
+                (2, 256, 21),
+                (256, 21, 256),
+                (256, 256, 256),
+                (256, 256, 30),
+                (128, 256, 256),
+                (256, 128, 256),
+                (64, 256, 21),
+            ],
+        ),
+        ("1024-1024 net (k = 1024)", &[(64, 1024, 1024), (8, 1024, 21)]),
+        ("one row", &[(1, 15, 256), (1, 256, 256), (1, 256, 21)]),
+    ];
+    let bits: Vec<String> = groups
+        .iter()
+        .map(|(name, shapes)| {
+            let (d, t) = bits_vs_reference(shapes);
+            format!("{name}: {d} of {t} differ")
+        })
+        .collect();
+    lines.push(format!(
+        "fixed kernel vs reference, elements whose bits differ: {}",
+        bits.join("; ")
     ));
     for k in [1usize, 8, 32] {
         let obs: Vec<f32> = (0..k * n_in).map(|_| rng.gen_range(-1.0..1.0)).collect();

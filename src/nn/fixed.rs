@@ -26,11 +26,21 @@ pub enum Kernel {
 }
 
 impl Kernel {
-    /// The fastest kernel this CPU runs.
+    /// The fastest kernel this CPU runs, or the one `CURRICULUM_KERNEL` names
+    /// (`avx512`, `avx2` or `portable`; for benchmarks: every kernel gives the same
+    /// bits, so it changes only the speed). A name this CPU cannot run is ignored.
     pub fn detect() -> Kernel {
         use std::sync::OnceLock;
         static K: OnceLock<Kernel> = OnceLock::new();
         *K.get_or_init(|| {
+            if let Ok(name) = std::env::var("CURRICULUM_KERNEL") {
+                if let Some(k) = Kernel::available()
+                    .into_iter()
+                    .find(|k| k.name() == name.trim().to_ascii_lowercase())
+                {
+                    return k;
+                }
+            }
             #[cfg(target_arch = "x86_64")]
             {
                 if std::is_x86_feature_detected!("avx512f") {
@@ -59,6 +69,15 @@ impl Kernel {
         }
         v.push(Kernel::Portable);
         v
+    }
+
+    /// Lower-case name, as `CURRICULUM_KERNEL` takes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::Avx512 => "avx512",
+            Kernel::Avx2 => "avx2",
+            Kernel::Portable => "portable",
+        }
     }
 
     /// Rows and columns of one register tile.

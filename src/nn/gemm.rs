@@ -103,6 +103,16 @@ fn checked(a: View, b: View, out: &mut [f32]) -> bool {
     true
 }
 
+/// `a · b` with the reference kernel (gemm 0.15, as dfdx calls it), whatever
+/// [`use_reference_kernel`] says: for comparisons of the two kernels' bits.
+pub fn reference_matmul(a: View, b: View) -> Vec<f32> {
+    let mut out = vec![0f32; a.rows * b.cols];
+    if checked(a, b, &mut out) {
+        reference_into(a, b, &mut out);
+    }
+    out
+}
+
 /// gemm 0.15 with dfdx's arguments (`checked` shapes).
 fn reference_into(a: View, b: View, out: &mut [f32]) {
     let (m, k, n) = (a.rows, a.cols, b.cols);
@@ -233,13 +243,7 @@ mod tests {
                     View::new(&w, i, o),
                     View::new(&dz, r, o),
                 );
-                let reference = |a: View, b: View| {
-                    let mut out = vec![0f32; a.rows * b.cols];
-                    if super::checked(a, b, &mut out) {
-                        super::reference_into(a, b, &mut out);
-                    }
-                    out
-                };
+                let reference = super::reference_matmul;
                 let at = format!("{r}x{i}x{o}, {threads} thread(s)");
                 pool.install(|| {
                     assert_eq!(bits(&reference(vh, vw)), bits(&want_fwd), "ref forward {at}");
