@@ -140,47 +140,75 @@ pub fn bench_e2e(
             ..AgentConfig::default()
         };
         let mut agent = crate::agent::Agent::new(cfg, layout, 1)?;
-        let stop = AtomicBool::new(false);
-        let t0 = Instant::now();
         let opts = crate::agent::train::TrainOptions {
             first_episode: 0,
             end_episode: u64::MAX / 2,
             threads: envs.min(2),
         };
-        std::thread::scope(|s| -> anyhow::Result<()> {
-            s.spawn(|| {
-                std::thread::sleep(std::time::Duration::from_secs_f64(seconds));
-                stop.store(true, Ordering::SeqCst);
+        // Blocks of equal time, alternating the fixed kernel and the reference (gemm
+        // 0.15), on the same agent and envs, so both see the same machine load; each
+        // block restarts the envs' episodes. Totals per kernel: (steps, updates, secs).
+        let blocks = 8;
+        let mut totals = [(0u64, 0u64, 0f64); 2];
+        for block in 0..blocks {
+            let reference = block % 2 == 1;
+            crate::nn::gemm::use_reference_kernel(reference);
+            let before = agent.counters();
+            let stop = AtomicBool::new(false);
+            let t0 = Instant::now();
+            let r = std::thread::scope(|s| -> anyhow::Result<()> {
+                s.spawn(|| {
+                    std::thread::sleep(std::time::Duration::from_secs_f64(seconds / blocks as f64));
+                    stop.store(true, Ordering::SeqCst);
+                });
+                crate::agent::train::train_with_stop(
+                    &mut agent,
+                    &mut envs_v,
+                    &opts,
+                    3000,
+                    Some(&stop),
+                    |_| crate::agent::train::Control::Continue,
+                )?;
+                Ok(())
             });
-            crate::agent::train::train_with_stop(
-                &mut agent,
-                &mut envs_v,
-                &opts,
-                3000,
-                Some(&stop),
-                |_| crate::agent::train::Control::Continue,
-            )?;
-            Ok(())
-        })?;
-        let c = agent.counters();
-        let secs = t0.elapsed().as_secs_f64();
+            crate::nn::gemm::use_reference_kernel(false);
+            r?;
+            let (after, t) = (agent.counters(), &mut totals[reference as usize]);
+            t.0 += after.steps - before.steps;
+            t.1 += after.updates - before.updates;
+            t.2 += t0.elapsed().as_secs_f64();
+        }
         // The label's sizes come from the Layout, not fixed strings.
         let l = agent.layout();
         let sizes: Vec<String> = std::iter::once(l.n_inputs().to_string())
             .chain(hidden.iter().map(|h| h.to_string()))
             .chain(std::iter::once(l.n_outputs().to_string()))
             .collect();
+        let [(steps, updates, secs), (rsteps, rupdates, rsecs)] = totals;
         out.push(Figure {
             name: format!(
                 "E8 end to end, net {}, {envs} envs, {mode:?}",
                 sizes.join("-")
             ),
-            value: c.steps as f64 / secs,
+            value: steps as f64 / secs,
             unit: "agent steps/s",
         });
         out.push(Figure {
             name: format!("  (updates, net {})", sizes.join("-")),
-            value: c.updates as f64 / secs,
+            value: updates as f64 / secs,
+            unit: "updates/s",
+        });
+        out.push(Figure {
+            name: format!(
+                "  same, reference kernel, interleaved: net {}",
+                sizes.join("-")
+            ),
+            value: rsteps as f64 / rsecs,
+            unit: "agent steps/s",
+        });
+        out.push(Figure {
+            name: format!("  (updates, reference kernel, net {})", sizes.join("-")),
+            value: rupdates as f64 / rsecs,
             unit: "updates/s",
         });
     }

@@ -92,7 +92,7 @@ impl Layout {
                 });
             }
         }
-        if self.outputs.len() % self.ops != 0 {
+        if !self.outputs.len().is_multiple_of(self.ops) {
             return Err(LayoutError::BadOutput(
                 self.outputs.last().cloned().unwrap_or_default(),
             ));

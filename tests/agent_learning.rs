@@ -176,7 +176,7 @@ impl Env for Flaky {
     ) -> Result<curriculum::env::StepOutcome, curriculum::env::EnvError> {
         let mut o = self.inner.step(a, obs)?;
         self.n += 1;
-        if self.n % 5 == 0 {
+        if self.n.is_multiple_of(5) {
             o.unstable = true;
             o.truncated = true;
         }

@@ -73,10 +73,13 @@ pub fn kernel_gflops(m: usize, k: usize, n: usize, form: &str, iters: usize) -> 
     2.0 * (m * k * n * iters) as f64 / t.elapsed().as_secs_f64() / 1e9
 }
 
+/// `(m, k, n)` of a `[m, k] x [k, n]` product.
+type Shape = (usize, usize, usize);
+
 /// Elements of `[m, k] x [k, n]` products, in the network's three orientations
 /// (forward, dW, dH), where the fixed kernel's bits differ from the reference's
 /// (gemm 0.15): `(differing, total)`.
-pub fn bits_vs_reference(shapes: &[(usize, usize, usize)]) -> (usize, usize) {
+pub fn bits_vs_reference(shapes: &[Shape]) -> (usize, usize) {
     use crate::nn::gemm::{matmul, reference_matmul, View};
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let (mut differ, mut total) = (0, 0);
@@ -89,7 +92,11 @@ pub fn bits_vs_reference(shapes: &[(usize, usize, usize)]) -> (usize, usize) {
             (View::new(&a, m, k), View::new(&b, n, k).t()),
         ] {
             let (x, y) = (matmul(va, vb), reference_matmul(va, vb));
-            differ += x.iter().zip(&y).filter(|(p, q)| p.to_bits() != q.to_bits()).count();
+            differ += x
+                .iter()
+                .zip(&y)
+                .filter(|(p, q)| p.to_bits() != q.to_bits())
+                .count();
             total += x.len();
         }
     }
@@ -201,7 +208,7 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
     // The products of the 256-256 nets (E8-E15: 15 or 21 inputs, 21 or 30 outputs,
     // batch 64 or 128, s and s' in one pass, acting for 2 envs), of the 1024-1024 net,
     // and of single rows.
-    let groups: [(&str, &[(usize, usize, usize)]); 3] = [
+    let groups: [(&str, &[Shape]); 3] = [
         (
             "256-256 nets, 2 to 256 rows",
             &[
@@ -216,7 +223,10 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
                 (64, 256, 21),
             ],
         ),
-        ("1024-1024 net (k = 1024)", &[(64, 1024, 1024), (8, 1024, 21)]),
+        (
+            "1024-1024 net (k = 1024)",
+            &[(64, 1024, 1024), (8, 1024, 21)],
+        ),
         ("one row", &[(1, 15, 256), (1, 256, 256), (1, 256, 21)]),
     ];
     let bits: Vec<String> = groups

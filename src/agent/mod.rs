@@ -419,7 +419,7 @@ impl Agent {
     fn maybe_learn(&mut self, beta: f64) -> Option<f32> {
         let c = self.counters;
         if c.steps >= self.cfg.learning_starts
-            && c.steps % self.cfg.replay_period == 0
+            && c.steps.is_multiple_of(self.cfg.replay_period)
             && self.replay.len() >= self.cfg.batch
         {
             Some(self.learn(beta))
@@ -489,7 +489,7 @@ impl Agent {
         self.counters.updates += 1;
         match self.cfg.target_tau {
             Some(tau) => self.target.blend_from(&self.online, tau as f32),
-            None if self.counters.updates % self.cfg.target_update == 0 => {
+            None if self.counters.updates.is_multiple_of(self.cfg.target_update) => {
                 self.target.copy_from(&self.online)
             }
             None => {}

@@ -497,7 +497,7 @@ impl Env for GraspEnv {
             )?;
         }
         if let Some(sh) = &self.task.shaking {
-            if self.data.xpos(self.object_body)[2] > sh.above && self.t % sh.period == 0 {
+            if self.data.xpos(self.object_body)[2] > sh.above && self.t.is_multiple_of(sh.period) {
                 let amp = sh.amplitude;
                 for &a in &self.arm_xy_act.clone() {
                     let noise = self.rng.gen_range(-amp..=amp);

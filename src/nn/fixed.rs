@@ -46,8 +46,7 @@ impl Kernel {
                 if std::is_x86_feature_detected!("avx512f") {
                     return Kernel::Avx512;
                 }
-                if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
-                {
+                if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
                     return Kernel::Avx2;
                 }
             }
@@ -136,14 +135,22 @@ pub(super) fn matmul_packed(
     threads: usize,
 ) {
     let (m, k) = (a.rows, a.cols);
-    assert_eq!(b.len(), n.div_ceil(PANEL) * k * PANEL, "matmul: packed length");
+    assert_eq!(
+        b.len(),
+        n.div_ceil(PANEL) * k * PANEL,
+        "matmul: packed length"
+    );
     assert_eq!(out.len(), m * n, "matmul: output length");
     let c = Dst {
         ptr: out.as_mut_ptr(),
         rs: n,
         cs: 1,
     };
-    let threads = if m * n * k >= PARALLEL_MACS { threads.max(1) } else { 1 };
+    let threads = if m * n * k >= PARALLEL_MACS {
+        threads.max(1)
+    } else {
+        1
+    };
     let sb = Src {
         ptr: b.as_ptr(),
         rs: PANEL,
@@ -189,7 +196,11 @@ pub(super) fn matmul(kern: Kernel, a: View, b: View, out: &mut [f32], threads: u
         rs: n,
         cs: 1,
     };
-    let threads = if m * n * k >= PARALLEL_MACS { threads.max(1) } else { 1 };
+    let threads = if m * n * k >= PARALLEL_MACS {
+        threads.max(1)
+    } else {
+        1
+    };
     oriented(kern, m, n, k, src(a), src(b), c, threads);
 }
 
@@ -513,6 +524,17 @@ mod tests {
             .collect()
     }
 
+    /// Tests: [`matmul`] with the thread split taken whatever the problem size.
+    fn run_forced(kern: Kernel, a: View, b: View, out: &mut [f32], threads: usize) {
+        let (m, k, n) = (a.rows, a.cols, b.cols);
+        let c = super::Dst {
+            ptr: out.as_mut_ptr(),
+            rs: n,
+            cs: 1,
+        };
+        super::oriented(kern, m, n, k, super::src(a), super::src(b), c, threads);
+    }
+
     /// The defining chain, one element at a time.
     fn chain(a: View, b: View) -> Vec<f32> {
         let mut out = vec![0f32; a.rows * b.cols];
@@ -570,7 +592,7 @@ mod tests {
                             .build()
                             .unwrap();
                         // Force the threaded path even on small shapes.
-                        pool.install(|| super::run_forced(kern, x, y, &mut out, threads));
+                        pool.install(|| run_forced(kern, x, y, &mut out, threads));
                         assert_eq!(
                             bits(&out),
                             want,
@@ -586,7 +608,13 @@ mod tests {
     #[test]
     fn packed_b_gives_the_same_bits() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        for &(m, k, n) in &[(1, 15, 256), (3, 7, 5), (8, 1024, 21), (130, 64, 100), (64, 300, 1024)] {
+        for &(m, k, n) in &[
+            (1, 15, 256),
+            (3, 7, 5),
+            (8, 1024, 21),
+            (130, 64, 100),
+            (64, 300, 1024),
+        ] {
             let a = random(m * k, &mut rng);
             let b = random(k * n, &mut rng);
             let va = View::new(&a, m, k);
@@ -617,16 +645,4 @@ mod tests {
             assert_eq!(bits(&out), want, "{kern:?}");
         }
     }
-}
-
-/// Tests: [`matmul`] with the thread split taken whatever the problem size.
-#[cfg(test)]
-fn run_forced(kern: Kernel, a: View, b: View, out: &mut [f32], threads: usize) {
-    let (m, k, n) = (a.rows, a.cols, b.cols);
-    let c = Dst {
-        ptr: out.as_mut_ptr(),
-        rs: n,
-        cs: 1,
-    };
-    oriented(kern, m, n, k, src(a), src(b), c, threads);
 }

@@ -246,7 +246,11 @@ mod tests {
                 let reference = super::reference_matmul;
                 let at = format!("{r}x{i}x{o}, {threads} thread(s)");
                 pool.install(|| {
-                    assert_eq!(bits(&reference(vh, vw)), bits(&want_fwd), "ref forward {at}");
+                    assert_eq!(
+                        bits(&reference(vh, vw)),
+                        bits(&want_fwd),
+                        "ref forward {at}"
+                    );
                     assert_eq!(bits(&reference(vh.t(), vdz)), bits(&want_dw), "ref dW {at}");
                     assert_eq!(bits(&reference(vdz, vw.t())), bits(&want_dh), "ref dH {at}");
                     let close = |got: &[f32], want: &[f32], k: usize, what: &str| {
@@ -258,7 +262,12 @@ mod tests {
                         }
                     };
                     close(&matmul(vh, vw), &want_fwd, i, "forward");
-                    close(&matmul_weights(vh, &w, &packed, o), &want_fwd, i, "packed forward");
+                    close(
+                        &matmul_weights(vh, &w, &packed, o),
+                        &want_fwd,
+                        i,
+                        "packed forward",
+                    );
                     close(&matmul(vh.t(), vdz), &want_dw, r, "dW");
                     close(&matmul(vdz, vw.t()), &want_dh, o, "dH");
                 });

@@ -265,7 +265,7 @@ impl Recorder {
             rec.reward += out.reward as f64;
             rec.success |= out.success;
             let done = out.done() || out.unstable;
-            if rec.steps % self.opts.every.max(1) == 0 || done {
+            if rec.steps.is_multiple_of(self.opts.every.max(1)) || done {
                 if pending {
                     sink.push(&last, false)?;
                     rec.frames += 1;
