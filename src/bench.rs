@@ -184,33 +184,29 @@ pub fn bench_e2e(
             .chain(hidden.iter().map(|h| h.to_string()))
             .chain(std::iter::once(l.n_outputs().to_string()))
             .collect();
-        let [(steps, updates, secs), (rsteps, rupdates, rsecs)] = totals;
-        out.push(Figure {
-            name: format!(
-                "E8 end to end, net {}, {envs} envs, {mode:?}",
-                sizes.join("-")
+        let net = sizes.join("-");
+        let labels = [
+            (
+                format!("E8 end to end, net {net}, {envs} envs, {mode:?}"),
+                format!("  (updates, net {net})"),
             ),
-            value: steps as f64 / secs,
-            unit: "agent steps/s",
-        });
-        out.push(Figure {
-            name: format!("  (updates, net {})", sizes.join("-")),
-            value: updates as f64 / secs,
-            unit: "updates/s",
-        });
-        out.push(Figure {
-            name: format!(
-                "  same, reference kernel, interleaved: net {}",
-                sizes.join("-")
+            (
+                format!("  same, reference kernel, interleaved: net {net}"),
+                format!("  (updates, reference kernel, net {net})"),
             ),
-            value: rsteps as f64 / rsecs,
-            unit: "agent steps/s",
-        });
-        out.push(Figure {
-            name: format!("  (updates, reference kernel, net {})", sizes.join("-")),
-            value: rupdates as f64 / rsecs,
-            unit: "updates/s",
-        });
+        ];
+        for ((label, updates_label), (steps, updates, secs)) in labels.into_iter().zip(totals) {
+            out.push(Figure {
+                name: label,
+                value: steps as f64 / secs,
+                unit: "agent steps/s",
+            });
+            out.push(Figure {
+                name: updates_label,
+                value: updates as f64 / secs,
+                unit: "updates/s",
+            });
+        }
     }
     Ok(out)
 }

@@ -140,19 +140,13 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
     // same machine load; the median block of each.
     let rounds = 8;
     let block = opts.updates.div_ceil(rounds).max(1);
-    let mut per = [Vec::new(), Vec::new()];
-    for _ in 0..rounds {
-        for (j, reference) in [false, true].into_iter().enumerate() {
-            crate::nn::gemm::use_reference_kernel(reference);
-            let t = Instant::now();
-            for _ in 0..block {
-                agent.learn(0.5);
-            }
-            per[j].push(block as f64 / t.elapsed().as_secs_f64());
+    let [ups, ups_ref] = interleaved(rounds, || {
+        let t = Instant::now();
+        for _ in 0..block {
+            agent.learn(0.5);
         }
-    }
-    crate::nn::gemm::use_reference_kernel(false);
-    let [ups, ups_ref] = per.map(|mut v| median(&mut v));
+        block as f64 / t.elapsed().as_secs_f64()
+    });
     // FLOPs per update: forward on s (traced) + backward (~2x forward) + two forwards on s'.
     let fwd: f64 = agent
         .online()
@@ -188,15 +182,7 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
         .iter()
         .map(|&(m, k, n, form)| {
             let iters = (4e8 / (2 * m * k * n) as f64).clamp(10.0, 1000.0) as usize;
-            let mut per = [Vec::new(), Vec::new()];
-            for _ in 0..5 {
-                for (j, reference) in [false, true].into_iter().enumerate() {
-                    crate::nn::gemm::use_reference_kernel(reference);
-                    per[j].push(kernel_gflops(m, k, n, form, iters));
-                }
-            }
-            crate::nn::gemm::use_reference_kernel(false);
-            let [ours, theirs] = per.map(|mut v| median(&mut v));
+            let [ours, theirs] = interleaved(5, || kernel_gflops(m, k, n, form, iters));
             format!("{form} [{m},{k}]x[{k},{n}] {ours:.1} (ref {theirs:.1})")
         })
         .collect();
@@ -245,19 +231,13 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
         let eps = vec![vec![0.1; layout.n_actuators()]; k];
         agent.act(&obs, Some(&eps));
         let iters = opts.act_iters.div_ceil(rounds).max(1);
-        let mut per = [Vec::new(), Vec::new()];
-        for _ in 0..rounds {
-            for (j, reference) in [false, true].into_iter().enumerate() {
-                crate::nn::gemm::use_reference_kernel(reference);
-                let t = Instant::now();
-                for _ in 0..iters {
-                    std::hint::black_box(agent.act(&obs, Some(&eps)));
-                }
-                per[j].push(t.elapsed().as_secs_f64() * 1e6 / iters as f64);
+        let [us, us_ref] = interleaved(rounds, || {
+            let t = Instant::now();
+            for _ in 0..iters {
+                std::hint::black_box(agent.act(&obs, Some(&eps)));
             }
-        }
-        crate::nn::gemm::use_reference_kernel(false);
-        let [us, us_ref] = per.map(|mut v| median(&mut v));
+            t.elapsed().as_secs_f64() * 1e6 / iters as f64
+        });
         lines.push(format!(
             "act (batched forward + eps-greedy) for {k:>2} states: {us:.1} us (reference kernel {us_ref:.1} us)"
         ));
@@ -306,9 +286,21 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
     lines
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+/// `measure` run `rounds` times with the fixed kernel and as often with the reference
+/// (gemm 0.15), alternating, so both see the same machine load: the median of each.
+fn interleaved(rounds: usize, mut measure: impl FnMut() -> f64) -> [f64; 2] {
+    let mut per = [Vec::new(), Vec::new()];
+    for _ in 0..rounds {
+        for (j, reference) in [false, true].into_iter().enumerate() {
+            crate::nn::gemm::use_reference_kernel(reference);
+            per[j].push(measure());
+        }
+    }
+    crate::nn::gemm::use_reference_kernel(false);
+    per.map(|mut v| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    })
 }
 
 fn rayon_threads() -> usize {

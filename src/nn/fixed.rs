@@ -460,69 +460,63 @@ mod x86 {
     use super::Panel;
     use std::arch::x86_64::*;
 
-    #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn avx512<const MR: usize>(p: Panel) {
-        let rows: [usize; MR] = std::array::from_fn(|r| p.a_row(r));
-        let mut acc = [[_mm512_setzero_ps(); 2]; MR];
-        for t in 0..p.k {
-            let brow = p.b.add(t * p.b_ks);
-            let b0 = _mm512_loadu_ps(brow);
-            let b1 = _mm512_loadu_ps(brow.add(16));
-            let arow = p.a.add(t * p.a_ks);
-            for (r, accr) in acc.iter_mut().enumerate() {
-                let av = _mm512_set1_ps(*arow.add(rows[r]));
-                accr[0] = _mm512_fmadd_ps(av, b0, accr[0]);
-                accr[1] = _mm512_fmadd_ps(av, b1, accr[1]);
+    /// One kernel per instruction set: an `MR x 2·LANES` tile in two registers per row,
+    /// one broadcast of A and two FMAs per row and step.
+    macro_rules! kernel {
+        ($name:ident, $feature:literal, $lanes:literal, $zero:ident, $load:ident,
+         $splat:ident, $fma:ident, $store:ident) => {
+            #[target_feature(enable = $feature)]
+            pub(super) unsafe fn $name<const MR: usize>(p: Panel) {
+                let rows: [usize; MR] = std::array::from_fn(|r| p.a_row(r));
+                let mut acc = [[$zero(); 2]; MR];
+                for t in 0..p.k {
+                    let brow = p.b.add(t * p.b_ks);
+                    let b0 = $load(brow);
+                    let b1 = $load(brow.add($lanes));
+                    let arow = p.a.add(t * p.a_ks);
+                    for (r, accr) in acc.iter_mut().enumerate() {
+                        let av = $splat(*arow.add(rows[r]));
+                        accr[0] = $fma(av, b0, accr[0]);
+                        accr[1] = $fma(av, b1, accr[1]);
+                    }
+                }
+                for (r, accr) in acc.iter().enumerate() {
+                    let row = p.c.add(r * p.c_rs);
+                    $store(row, accr[0]);
+                    $store(row.add($lanes), accr[1]);
+                }
             }
-        }
-        for (r, accr) in acc.iter().enumerate() {
-            let row = p.c.add(r * p.c_rs);
-            _mm512_storeu_ps(row, accr[0]);
-            _mm512_storeu_ps(row.add(16), accr[1]);
-        }
+        };
     }
 
-    #[target_feature(enable = "avx2,fma")]
-    pub(super) unsafe fn avx2<const MR: usize>(p: Panel) {
-        let rows: [usize; MR] = std::array::from_fn(|r| p.a_row(r));
-        let mut acc = [[_mm256_setzero_ps(); 2]; MR];
-        for t in 0..p.k {
-            let brow = p.b.add(t * p.b_ks);
-            let b0 = _mm256_loadu_ps(brow);
-            let b1 = _mm256_loadu_ps(brow.add(8));
-            let arow = p.a.add(t * p.a_ks);
-            for (r, accr) in acc.iter_mut().enumerate() {
-                let av = _mm256_set1_ps(*arow.add(rows[r]));
-                accr[0] = _mm256_fmadd_ps(av, b0, accr[0]);
-                accr[1] = _mm256_fmadd_ps(av, b1, accr[1]);
-            }
-        }
-        for (r, accr) in acc.iter().enumerate() {
-            let row = p.c.add(r * p.c_rs);
-            _mm256_storeu_ps(row, accr[0]);
-            _mm256_storeu_ps(row.add(8), accr[1]);
-        }
-    }
+    kernel!(
+        avx512,
+        "avx512f",
+        16,
+        _mm512_setzero_ps,
+        _mm512_loadu_ps,
+        _mm512_set1_ps,
+        _mm512_fmadd_ps,
+        _mm512_storeu_ps
+    );
+    kernel!(
+        avx2,
+        "avx2,fma",
+        8,
+        _mm256_setzero_ps,
+        _mm256_loadu_ps,
+        _mm256_set1_ps,
+        _mm256_fmadd_ps,
+        _mm256_storeu_ps
+    );
 }
 
 #[cfg(test)]
 mod tests {
     use super::{matmul, Kernel};
+    use crate::nn::gemm::test_support::{bits, random};
     use crate::nn::gemm::View;
-    use rand::{Rng, SeedableRng};
-
-    fn random(n: usize, rng: &mut impl Rng) -> Vec<f32> {
-        (0..n)
-            .map(|_| {
-                let v: f32 = rng.gen_range(-1.0..1.0);
-                if v < -0.7 {
-                    0.0
-                } else {
-                    v
-                }
-            })
-            .collect()
-    }
+    use rand::SeedableRng;
 
     /// Tests: [`matmul`] with the thread split taken whatever the problem size.
     fn run_forced(kern: Kernel, a: View, b: View, out: &mut [f32], threads: usize) {
@@ -548,10 +542,6 @@ mod tests {
             }
         }
         out
-    }
-
-    fn bits(v: &[f32]) -> Vec<u32> {
-        v.iter().map(|x| x.to_bits()).collect()
     }
 
     /// Every kernel, on 1 and 3 threads, in every operand orientation the network uses

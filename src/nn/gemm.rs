@@ -179,14 +179,13 @@ pub fn matmul(a: View, b: View) -> Vec<f32> {
     out
 }
 
+/// Helpers for the matmul tests here and in `nn::fixed`.
 #[cfg(test)]
-mod tests {
-    use super::{matmul, matmul_into, matmul_weights, View};
-    use dfdx::prelude::{Axes2, Cpu, PermuteTo, TensorFromVec, TryMatMul};
-    use rand::{Rng, SeedableRng};
+pub(super) mod test_support {
+    use rand::Rng;
 
-    fn random(n: usize, rng: &mut impl Rng) -> Vec<f32> {
-        // Some exact zeros, as after a ReLU.
+    /// `n` entries in [-1, 1), some exact zeros, as after a ReLU.
+    pub fn random(n: usize, rng: &mut impl Rng) -> Vec<f32> {
         (0..n)
             .map(|_| {
                 let v: f32 = rng.gen_range(-1.0..1.0);
@@ -199,9 +198,17 @@ mod tests {
             .collect()
     }
 
-    fn bits(v: &[f32]) -> Vec<u32> {
+    pub fn bits(v: &[f32]) -> Vec<u32> {
         v.iter().map(|x| x.to_bits()).collect()
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::test_support::{bits, random};
+    use super::{matmul, matmul_into, matmul_weights, View};
+    use dfdx::prelude::{Axes2, Cpu, PermuteTo, TensorFromVec, TryMatMul};
+    use rand::SeedableRng;
 
     /// Every product the network takes (forward, dWt = Hᵀ·dZ, dH = dZ·Wtᵀ), at shapes of
     /// the E8 nets (acting, batch-64 and 128-row updates) and a small odd one: the
