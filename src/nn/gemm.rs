@@ -4,8 +4,10 @@
 //!
 //! The previous kernel, `gemm` 0.15 (the one under dfdx 0.13's CPU matmul) called with
 //! exactly the arguments dfdx passes it, is kept as a reference for `bench agent`'s A/B
-//! ([`use_reference_kernel`]); it sums blocked partial products, so its bits differ from
-//! the fixed kernel's in the last places (tested below to stay within rounding).
+//! ([`use_reference_kernel`]). It sums each element in one chain too, except where it
+//! splits the inner dimension (blocks of up to 512) or takes its one-row path (a multiply
+//! then an add, unfused): there its bits differ from the fixed kernel's in the last places
+//! (tested below to stay within rounding; `bench agent` counts the differing elements).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
