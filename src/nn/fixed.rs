@@ -10,14 +10,15 @@
 //! Layout: register tiles of `MR x NR` outputs. The `A` operand is read in place through
 //! its strides (each row panel broadcasts one element per row per step); the `B` operand
 //! is read in place when its rows are contiguous, else the problem is transposed or `B`
-//! is packed. Only partial edge panels are copied, zero-padded.
+//! is copied. A column panel of `B` that several row panels read, or a partial one, is
+//! copied contiguous (zero-padded); weights come packed already ([`pack`]).
 
 use super::gemm::View;
 
 /// Which inner loop runs. All give identical results (tested).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kernel {
-    /// 12 x 32 tile of AVX-512 registers.
+    /// 8 x 32 tile of AVX-512 registers.
     Avx512,
     /// 6 x 16 tile of AVX2 registers, with FMA.
     Avx2,
@@ -33,24 +34,12 @@ impl Kernel {
         use std::sync::OnceLock;
         static K: OnceLock<Kernel> = OnceLock::new();
         *K.get_or_init(|| {
-            if let Ok(name) = std::env::var("CURRICULUM_KERNEL") {
-                if let Some(k) = Kernel::available()
-                    .into_iter()
-                    .find(|k| k.name() == name.trim().to_ascii_lowercase())
-                {
-                    return k;
-                }
-            }
-            #[cfg(target_arch = "x86_64")]
-            {
-                if std::is_x86_feature_detected!("avx512f") {
-                    return Kernel::Avx512;
-                }
-                if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-                    return Kernel::Avx2;
-                }
-            }
-            Kernel::Portable
+            let available = Kernel::available();
+            let named = std::env::var("CURRICULUM_KERNEL").ok().and_then(|name| {
+                let name = name.trim().to_ascii_lowercase();
+                available.iter().copied().find(|k| k.name() == name)
+            });
+            named.unwrap_or(available[0])
         })
     }
 
@@ -146,11 +135,7 @@ pub(super) fn matmul_packed(
         rs: n,
         cs: 1,
     };
-    let threads = if m * n * k >= PARALLEL_MACS {
-        threads.max(1)
-    } else {
-        1
-    };
+    let threads = threads_for(m, n, k, threads);
     let sb = Src {
         ptr: b.as_ptr(),
         rs: PANEL,
@@ -158,6 +143,15 @@ pub(super) fn matmul_packed(
         packed: true,
     };
     run(kern, m, n, k, src(a), sb, c, threads);
+}
+
+/// `threads` for a product this large, else 1 (below [`PARALLEL_MACS`]).
+fn threads_for(m: usize, n: usize, k: usize, threads: usize) -> usize {
+    if m * n * k >= PARALLEL_MACS {
+        threads.max(1)
+    } else {
+        1
+    }
 }
 
 fn src(v: View) -> Src {
@@ -196,11 +190,7 @@ pub(super) fn matmul(kern: Kernel, a: View, b: View, out: &mut [f32], threads: u
         rs: n,
         cs: 1,
     };
-    let threads = if m * n * k >= PARALLEL_MACS {
-        threads.max(1)
-    } else {
-        1
-    };
+    let threads = threads_for(m, n, k, threads);
     oriented(kern, m, n, k, src(a), src(b), c, threads);
 }
 
@@ -351,8 +341,8 @@ unsafe fn tiles(
                 c_rs: o_rs,
                 a_rows: usize::MAX,
             };
-            // A partial row panel runs the kernel of the next row count up that exists
-            // and writes only its valid rows; its extra rows repeat the last valid one.
+            // A partial row panel may run a kernel with more rows (`kernel_rows`): then
+            // it writes into `tile` and only its valid rows are copied out.
             panel(kern, p, mv);
             if !direct {
                 for r in 0..mv {
@@ -365,40 +355,40 @@ unsafe fn tiles(
     }
 }
 
-/// Rows the kernel run for `rows` valid rows writes.
+/// Rows of the kernel that runs for `rows` valid rows (1..=MR), and so writes: the
+/// smallest row count a kernel exists for that covers them.
 fn kernel_rows(kern: Kernel, rows: usize) -> usize {
     let (mr, _) = kern.tile();
     match rows {
         1 | 2 if kern != Kernel::Portable => rows,
         3 | 4 => 4,
-        5..=8 if kern == Kernel::Avx512 => 8,
         _ => mr,
     }
 }
 
-/// Runs the kernel for `rows` valid rows (1..=MR) of panel `p`.
+/// Runs the kernel of [`kernel_rows`] rows for `rows` valid rows of panel `p`; the
+/// kernel's rows past the valid ones repeat the last.
 unsafe fn panel(kern: Kernel, p: Panel, rows: usize) {
-    match kern {
+    let kr = kernel_rows(kern, rows);
+    let p = p.clamp(rows, kr);
+    match (kern, kr) {
         #[cfg(target_arch = "x86_64")]
-        Kernel::Avx512 => match rows {
-            1 => x86::avx512::<1>(p),
-            2 => x86::avx512::<2>(p),
-            3 | 4 => x86::avx512::<4>(p.clamp(rows, 4)),
-            5..=8 => x86::avx512::<8>(p.clamp(rows, 8)),
-            _ => x86::avx512::<8>(p.clamp(rows, 8)),
-        },
+        (Kernel::Avx512, 1) => x86::avx512::<1>(p),
         #[cfg(target_arch = "x86_64")]
-        Kernel::Avx2 => match rows {
-            1 => x86::avx2::<1>(p),
-            2 => x86::avx2::<2>(p),
-            3 | 4 => x86::avx2::<4>(p.clamp(rows, 4)),
-            6 => x86::avx2::<6>(p),
-            _ => x86::avx2::<6>(p.clamp(rows, 6)),
-        },
-        _ => match rows {
-            4 => portable::<4>(p),
-            _ => portable::<4>(p.clamp(rows, 4)),
-        },
+        (Kernel::Avx512, 2) => x86::avx512::<2>(p),
+        #[cfg(target_arch = "x86_64")]
+        (Kernel::Avx512, 4) => x86::avx512::<4>(p),
+        #[cfg(target_arch = "x86_64")]
+        (Kernel::Avx512, _) => x86::avx512::<8>(p),
+        #[cfg(target_arch = "x86_64")]
+        (Kernel::Avx2, 1) => x86::avx2::<1>(p),
+        #[cfg(target_arch = "x86_64")]
+        (Kernel::Avx2, 2) => x86::avx2::<2>(p),
+        #[cfg(target_arch = "x86_64")]
+        (Kernel::Avx2, 4) => x86::avx2::<4>(p),
+        #[cfg(target_arch = "x86_64")]
+        (Kernel::Avx2, _) => x86::avx2::<6>(p),
+        _ => portable::<4>(p),
     }
 }
 
