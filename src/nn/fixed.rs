@@ -14,6 +14,13 @@
 //! copied contiguous (zero-padded); weights come packed already ([`pack`]).
 
 use super::gemm::View;
+use std::mem::MaybeUninit;
+
+/// `out` as a slice the kernels may write (not read) uninitialised.
+pub(super) fn as_uninit(out: &mut [f32]) -> &mut [MaybeUninit<f32>] {
+    // SAFETY: same layout; only valid f32 values are written through it.
+    unsafe { &mut *(out as *mut [f32] as *mut [MaybeUninit<f32>]) }
+}
 
 /// Which inner loop runs. All give identical results (tested).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -104,12 +111,14 @@ struct Src {
 pub fn pack(w: &[f32], k: usize, n: usize, out: &mut Vec<f32>) {
     assert_eq!(w.len(), k * n, "pack: length");
     let np = n.div_ceil(PANEL);
-    out.clear();
+    // Every element, padding included, is written below: a buffer of the right length
+    // (a repack) is not cleared first.
     out.resize(np * k * PANEL, 0.0);
     for (r, row) in w.chunks_exact(n.max(1)).enumerate().take(k) {
         for (p, chunk) in row.chunks(PANEL).enumerate() {
             let at = (p * k + r) * PANEL;
             out[at..at + chunk.len()].copy_from_slice(chunk);
+            out[at + chunk.len()..at + PANEL].fill(0.0);
         }
     }
 }
@@ -120,7 +129,7 @@ pub(super) fn matmul_packed(
     a: View,
     b: &[f32],
     n: usize,
-    out: &mut [f32],
+    out: &mut [MaybeUninit<f32>],
     threads: usize,
 ) {
     let (m, k) = (a.rows, a.cols);
@@ -131,7 +140,7 @@ pub(super) fn matmul_packed(
     );
     assert_eq!(out.len(), m * n, "matmul: output length");
     let c = Dst {
-        ptr: out.as_mut_ptr(),
+        ptr: out.as_mut_ptr().cast(),
         rs: n,
         cs: 1,
     };
@@ -142,7 +151,9 @@ pub(super) fn matmul_packed(
         cs: 1,
         packed: true,
     };
-    run(kern, m, n, k, src(a), sb, c, threads);
+    // Packed weights are a row-major `B`.
+    let sum = Sum::of(m, n, k, (a.rs, a.cs), (PANEL, 1));
+    run(kern, sum, m, n, k, src(a), sb, c, threads);
 }
 
 /// `threads` for a product this large, else 1 (below [`PARALLEL_MACS`]).
@@ -181,12 +192,12 @@ unsafe impl Sync for Dst {}
 /// `out = a · b` (row-major `a.rows x b.cols`, overwritten), with kernel `kern` on up to
 /// `threads` rayon threads. Shapes and bounds are the caller's to check
 /// ([`super::gemm::matmul_into`]); `k >= 1`, `m, n >= 1`.
-pub(super) fn matmul(kern: Kernel, a: View, b: View, out: &mut [f32], threads: usize) {
+pub(super) fn matmul(kern: Kernel, a: View, b: View, out: &mut [MaybeUninit<f32>], threads: usize) {
     let (m, k, n) = (a.rows, a.cols, b.cols);
     debug_assert_eq!(b.rows, k);
-    debug_assert_eq!(out.len(), m * n);
+    assert_eq!(out.len(), m * n, "matmul: output length");
     let c = Dst {
-        ptr: out.as_mut_ptr(),
+        ptr: out.as_mut_ptr().cast(),
         rs: n,
         cs: 1,
     };
@@ -199,27 +210,40 @@ pub(super) fn matmul(kern: Kernel, a: View, b: View, out: &mut [f32], threads: u
 /// place if `b.cs == 1`, `Aᵀ` if `a.rs == 1`, else the smaller of the two is copied.
 #[allow(clippy::too_many_arguments)]
 fn oriented(kern: Kernel, m: usize, n: usize, k: usize, a: Src, b: Src, c: Dst, threads: usize) {
+    let sum = Sum::of(m, n, k, (a.rs, a.cs), (b.rs, b.cs));
     let t = |s: Src| Src {
         ptr: s.ptr,
         rs: s.cs,
         cs: s.rs,
         packed: false,
     };
-    let ct = Dst {
-        ptr: c.ptr,
-        rs: c.cs,
-        cs: c.rs,
+    // `Cᵀ` goes to a row-major buffer and is transposed into `C` once at the end (the
+    // kernel reloads its accumulators after every k block, which a strided `C` makes slow).
+    let transposed = |a: Src, b: Src| {
+        let mut ct = vec![0f32; m * n];
+        let d = Dst {
+            ptr: ct.as_mut_ptr(),
+            rs: m,
+            cs: 1,
+        };
+        run(kern, sum, n, m, k, a, b, d, threads);
+        for i in 0..m {
+            for (j, col) in ct.chunks_exact(m).enumerate() {
+                // SAFETY: (i, j) lies inside C.
+                unsafe { *c.ptr.add(i * c.rs + j * c.cs) = col[i] };
+            }
+        }
     };
     if b.cs == 1 {
-        run(kern, m, n, k, a, b, c, threads);
+        run(kern, sum, m, n, k, a, b, c, threads);
     } else if a.rs == 1 {
-        run(kern, n, m, k, t(b), t(a), ct, threads);
+        transposed(t(b), t(a));
     } else if n <= m {
         let packed = row_major(b, k, n);
-        run(kern, m, n, k, a, contiguous(&packed, n), c, threads);
+        run(kern, sum, m, n, k, a, contiguous(&packed, n), c, threads);
     } else {
         let packed = row_major(t(a), k, m);
-        run(kern, n, m, k, t(b), contiguous(&packed, m), ct, threads);
+        transposed(t(b), contiguous(&packed, m));
     }
 }
 
@@ -244,15 +268,33 @@ fn contiguous(v: &[f32], cols: usize) -> Src {
 
 /// `C[m, n] = A[m, k] · B[k, n]`, `B`'s rows contiguous (`b.cs == 1`).
 #[allow(clippy::too_many_arguments)]
-fn run(kern: Kernel, m: usize, n: usize, k: usize, a: Src, b: Src, c: Dst, threads: usize) {
+fn run(
+    kern: Kernel,
+    sum: Sum,
+    m: usize,
+    n: usize,
+    k: usize,
+    a: Src,
+    b: Src,
+    c: Dst,
+    threads: usize,
+) {
     debug_assert_eq!(b.cs, 1);
     let (mr, nr) = kern.tile();
     let (mp, np) = (m.div_ceil(mr), n.div_ceil(nr));
-    // Split the larger panel count among threads; each thread owns whole tiles.
+    // Each thread owns whole tiles, and packs the A rows and B columns it reads: split the
+    // longer side, so that the operand every thread packs whole is the smaller one.
+    let by_cols = if mp < threads {
+        true
+    } else if np < threads {
+        false
+    } else {
+        n >= m
+    };
     let work = |rows: std::ops::Range<usize>, cols: std::ops::Range<usize>| {
         // SAFETY: the tiles of `rows x cols` lie inside the matrices, and no other
         // thread writes them.
-        unsafe { tiles(kern, m, n, k, a, b, c, rows, cols) }
+        unsafe { tiles(kern, sum, m, n, k, a, b, c, rows, cols) }
     };
     if threads <= 1 {
         work(0..mp, 0..np);
@@ -265,20 +307,30 @@ fn run(kern: Kernel, m: usize, n: usize, k: usize, a: Src, b: Src, c: Dst, threa
     rayon::scope(|s| {
         for part in 1..threads {
             s.spawn(move |_| {
-                if np >= threads || np >= mp {
+                if by_cols {
                     work(0..mp, split(np, part))
                 } else {
                     work(split(mp, part), 0..np)
                 }
             });
         }
-        if np >= threads || np >= mp {
+        if by_cols {
             work(0..mp, split(np, 0))
         } else {
             work(split(mp, 0), 0..np)
         }
     });
 }
+
+/// Depth of one k block. A `B` micro-panel of `KC x 32` floats (32 KiB) stays in L1
+/// while every row panel of the block passes over it; the accumulators are stored to `C`
+/// after a block and loaded back for the next, which leaves each element's chain, and so
+/// its bits, as they are without blocking.
+const KC: usize = 256;
+
+/// Row panels whose packed `A` block (`MC_PANELS * MR x KC`, 64 KiB for the AVX-512 tile)
+/// is packed at once, to stay in L2 while every column panel reads it.
+const MC_PANELS: usize = 8;
 
 /// Every tile in row panels `rows` x column panels `cols`.
 ///
@@ -288,6 +340,7 @@ fn run(kern: Kernel, m: usize, n: usize, k: usize, a: Src, b: Src, c: Dst, threa
 #[allow(clippy::too_many_arguments)]
 unsafe fn tiles(
     kern: Kernel,
+    sum: Sum,
     m: usize,
     n: usize,
     k: usize,
@@ -298,62 +351,130 @@ unsafe fn tiles(
     cols: std::ops::Range<usize>,
 ) {
     let (mr, nr) = kern.tile();
+    let mut a_pack: Vec<f32> = Vec::new();
     let mut b_pack: Vec<f32> = Vec::new();
     let mut tile = [0f32; MAX_TILE];
-    let reused = rows.len() >= 2;
-    for jp in cols {
-        let j0 = jp * nr;
-        let nv = nr.min(n - j0);
-        // The panel is copied ([k][nr], zero-padded) when several row panels read it or it
-        // is partial: B's rows are often 4 KiB apart, which maps a whole panel onto a few
-        // cache sets. A single row panel (acting) streams it in place.
-        let (bp, b_ks) = if b.packed {
-            (b.ptr.add((j0 / PANEL) * k * PANEL + j0 % PANEL), PANEL)
-        } else if nv == nr && !reused {
-            (b.ptr.add(j0), b.rs)
-        } else {
-            b_pack.clear();
-            b_pack.resize(k * nr, 0.0);
-            for (r, dst) in b_pack.chunks_exact_mut(nr).enumerate() {
-                let src = std::slice::from_raw_parts(b.ptr.add(r * b.rs + j0), nv);
-                dst[..nv].copy_from_slice(src);
+    // A single row panel (acting) streams a full column panel of B in place; otherwise
+    // B's k block is copied ([kb][nr] per panel, zero-padded) unless it comes packed: B's
+    // rows are often 4 KiB apart, which maps a whole panel onto a few cache sets.
+    let stream = rows.len() < 2;
+    let ncols = cols.len();
+    for k0 in (0..k).step_by(KC) {
+        let kb = KC.min(k - k0);
+        let first = k0 == 0;
+        if !b.packed {
+            // Every element read is written below (partial panels zero-padded).
+            b_pack.resize(ncols * kb * nr, 0.0);
+            for (q, jp) in cols.clone().enumerate() {
+                let j0 = jp * nr;
+                let nv = nr.min(n - j0);
+                if stream && nv == nr {
+                    continue;
+                }
+                let panel = &mut b_pack[q * kb * nr..(q + 1) * kb * nr];
+                for (r, dst) in panel.chunks_exact_mut(nr).enumerate() {
+                    let src = std::slice::from_raw_parts(b.ptr.add((k0 + r) * b.rs + j0), nv);
+                    dst[..nv].copy_from_slice(src);
+                    dst[nv..].fill(0.0);
+                }
             }
-            (b_pack.as_ptr(), nr)
-        };
-        for ip in rows.clone() {
-            let i0 = ip * mr;
-            let mv = mr.min(m - i0);
-            // Straight into C when the kernel writes exactly the valid rows and columns.
-            let direct = nv == nr && c.cs == 1 && kernel_rows(kern, mv) == mv;
-            let (out, o_rs) = if direct {
-                (c.ptr.add(i0 * c.rs + j0), c.rs)
-            } else {
-                (tile.as_mut_ptr(), nr)
-            };
-            let p = Panel {
-                k,
-                a: a.ptr.add(i0 * a.rs),
-                a_rs: a.rs,
-                a_ks: a.cs,
-                b: bp,
-                b_ks,
-                c: out,
-                c_rs: o_rs,
-                a_rows: usize::MAX,
-            };
-            // A partial row panel may run a kernel with more rows (`kernel_rows`): then
-            // it writes into `tile` and only its valid rows are copied out.
-            panel(kern, p, mv);
-            if !direct {
-                for r in 0..mv {
-                    for t in 0..nv {
-                        *c.ptr.add((i0 + r) * c.rs + (j0 + t) * c.cs) = tile[r * nr + t];
+        }
+        let chunks = rows.clone().step_by(MC_PANELS);
+        for c0 in chunks {
+            let chunk = c0..(c0 + MC_PANELS).min(rows.end);
+            pack_a(kern, m, a, k0, kb, chunk.clone(), &mut a_pack);
+            for (q, jp) in cols.clone().enumerate() {
+                let j0 = jp * nr;
+                let nv = nr.min(n - j0);
+                let (bp, b_ks) = if b.packed {
+                    (
+                        b.ptr
+                            .add((j0 / PANEL) * k * PANEL + k0 * PANEL + j0 % PANEL),
+                        PANEL,
+                    )
+                } else if stream && nv == nr {
+                    (b.ptr.add(k0 * b.rs + j0), b.rs)
+                } else {
+                    (b_pack.as_ptr().add(q * kb * nr), nr)
+                };
+                for (qi, ip) in chunk.clone().enumerate() {
+                    let i0 = ip * mr;
+                    let mv = mr.min(m - i0);
+                    let kr = kernel_rows(kern, mv);
+                    // Straight into C when the kernel writes exactly the valid rows and
+                    // columns; else through `tile`, of which only those are copied out
+                    // (and, after the first k block, first loaded from C).
+                    let direct = nv == nr && c.cs == 1 && kr == mv;
+                    let (out, o_rs) = if direct {
+                        (c.ptr.add(i0 * c.rs + j0), c.rs)
+                    } else {
+                        if !first {
+                            for r in 0..mv {
+                                for t in 0..nv {
+                                    tile[r * nr + t] =
+                                        *c.ptr.add((i0 + r) * c.rs + (j0 + t) * c.cs);
+                                }
+                            }
+                        }
+                        (tile.as_mut_ptr(), nr)
+                    };
+                    let p = Panel {
+                        k: kb,
+                        a: a_pack.as_ptr().add(qi * mr * kb),
+                        b: bp,
+                        b_ks,
+                        c: out,
+                        c_rs: o_rs,
+                        load: !first,
+                        fused: sum == Sum::Fused,
+                    };
+                    panel(kern, p, kr);
+                    if !direct {
+                        for r in 0..mv {
+                            for t in 0..nv {
+                                *c.ptr.add((i0 + r) * c.rs + (j0 + t) * c.cs) = tile[r * nr + t];
+                            }
+                        }
                     }
                 }
             }
         }
     }
 }
+
+/// Packs `A`'s row panels `panels`, columns `k0..k0 + kb`, into `out`: panel `q` at
+/// `q * MR * kb`, as `[kb][kr]` with `kr = kernel_rows` of its valid rows; rows past
+/// the valid ones repeat the last (their outputs are dropped).
+#[allow(clippy::too_many_arguments)]
+unsafe fn pack_a(
+    kern: Kernel,
+    m: usize,
+    a: Src,
+    k0: usize,
+    kb: usize,
+    panels: std::ops::Range<usize>,
+    out: &mut Vec<f32>,
+) {
+    let (mr, _) = kern.tile();
+    // Each panel's `kr * kb` elements are written below; the rest is never read.
+    out.resize(panels.len() * mr * kb, 0.0);
+    for (q, ip) in panels.enumerate() {
+        let i0 = ip * mr;
+        let mv = mr.min(m - i0);
+        let kr = kernel_rows(kern, mv);
+        let dst = &mut out[q * mr * kb..q * mr * kb + kr * kb];
+        let rows: [usize; MAX_ROWS] = std::array::from_fn(|r| (i0 + r.min(mv - 1)) * a.rs);
+        for (t, d) in dst.chunks_exact_mut(kr).enumerate() {
+            let col = a.ptr.add((k0 + t) * a.cs);
+            for (r, x) in d.iter_mut().enumerate() {
+                *x = *col.add(rows[r]);
+            }
+        }
+    }
+}
+
+/// Most rows of any kernel's tile.
+const MAX_ROWS: usize = 8;
 
 /// Rows of the kernel that runs for `rows` valid rows (1..=MR), and so writes: the
 /// smallest row count a kernel exists for that covers them.
@@ -366,77 +487,96 @@ fn kernel_rows(kern: Kernel, rows: usize) -> usize {
     }
 }
 
-/// Runs the kernel of [`kernel_rows`] rows for `rows` valid rows of panel `p`; the
-/// kernel's rows past the valid ones repeat the last.
-unsafe fn panel(kern: Kernel, p: Panel, rows: usize) {
-    let kr = kernel_rows(kern, rows);
-    let p = p.clamp(rows, kr);
-    match (kern, kr) {
-        #[cfg(target_arch = "x86_64")]
-        (Kernel::Avx512, 1) => x86::avx512::<1>(p),
-        #[cfg(target_arch = "x86_64")]
-        (Kernel::Avx512, 2) => x86::avx512::<2>(p),
-        #[cfg(target_arch = "x86_64")]
-        (Kernel::Avx512, 4) => x86::avx512::<4>(p),
-        #[cfg(target_arch = "x86_64")]
-        (Kernel::Avx512, _) => x86::avx512::<8>(p),
-        #[cfg(target_arch = "x86_64")]
-        (Kernel::Avx2, 1) => x86::avx2::<1>(p),
-        #[cfg(target_arch = "x86_64")]
-        (Kernel::Avx2, 2) => x86::avx2::<2>(p),
-        #[cfg(target_arch = "x86_64")]
-        (Kernel::Avx2, 4) => x86::avx2::<4>(p),
-        #[cfg(target_arch = "x86_64")]
-        (Kernel::Avx2, _) => x86::avx2::<6>(p),
-        _ => portable::<4>(p),
+/// Runs the kernel of `kr` rows ([`kernel_rows`]) on panel `p`.
+unsafe fn panel(kern: Kernel, p: Panel, kr: usize) {
+    if p.fused {
+        panel_sum::<true>(kern, p, kr)
+    } else {
+        panel_sum::<false>(kern, p, kr)
     }
 }
 
-/// One register tile's inputs: `A` element (r, t) at `a + r*a_rs + t*a_ks`, `B` row `t`
-/// at `b + t*b_ks` (tile-width contiguous), output row `r` at `c + r*c_rs`.
+unsafe fn panel_sum<const FUSED: bool>(kern: Kernel, p: Panel, kr: usize) {
+    match (kern, kr) {
+        #[cfg(target_arch = "x86_64")]
+        (Kernel::Avx512, 1) => x86::avx512::<1, FUSED>(p),
+        #[cfg(target_arch = "x86_64")]
+        (Kernel::Avx512, 2) => x86::avx512::<2, FUSED>(p),
+        #[cfg(target_arch = "x86_64")]
+        (Kernel::Avx512, 4) => x86::avx512::<4, FUSED>(p),
+        #[cfg(target_arch = "x86_64")]
+        (Kernel::Avx512, _) => x86::avx512::<8, FUSED>(p),
+        #[cfg(target_arch = "x86_64")]
+        (Kernel::Avx2, 1) => x86::avx2::<1, FUSED>(p),
+        #[cfg(target_arch = "x86_64")]
+        (Kernel::Avx2, 2) => x86::avx2::<2, FUSED>(p),
+        #[cfg(target_arch = "x86_64")]
+        (Kernel::Avx2, 4) => x86::avx2::<4, FUSED>(p),
+        #[cfg(target_arch = "x86_64")]
+        (Kernel::Avx2, _) => x86::avx2::<6, FUSED>(p),
+        _ => portable::<4, FUSED>(p),
+    }
+}
+
+/// How each output element's chain adds a term.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Sum {
+    /// `c = fma(a, b, c)`.
+    Fused,
+    /// `c = c + a*b`, rounded twice.
+    Unfused,
+}
+
+impl Sum {
+    /// Where gemm 0.15 (the kernel before this one) sums unfused, so does this kernel,
+    /// so that those products keep the bits the shipped results were produced with: its
+    /// matrix-vector path (one row with `B`'s rows contiguous, as acting for one state
+    /// multiplies by the weights; or one column with `A`'s columns contiguous) and its
+    /// path for `k <= 2`. `(rs, cs)`: the operands' strides.
+    fn of(m: usize, n: usize, k: usize, a: (usize, usize), b: (usize, usize)) -> Sum {
+        if k <= 2 || (m == 1 && b.1 <= b.0) || (n == 1 && a.0 <= a.1) {
+            Sum::Unfused
+        } else {
+            Sum::Fused
+        }
+    }
+}
+
+/// One register tile's inputs over one k block: `A` packed (`[k][MR]`, element (r, t)
+/// at `a + t*MR + r`), `B` row `t` at `b + t*b_ks` (tile-width contiguous), output row
+/// `r` at `c + r*c_rs`, which holds the chains so far when `load` (a later k block).
 #[derive(Clone, Copy)]
 struct Panel {
     k: usize,
     a: *const f32,
-    a_rs: usize,
-    a_ks: usize,
     b: *const f32,
     b_ks: usize,
     c: *mut f32,
     c_rs: usize,
-    /// Valid rows of A (the kernel's rows past them repeat the last).
-    a_rows: usize,
-}
-
-impl Panel {
-    /// For a kernel of `mr` rows run on `rows < mr` valid ones: the extra rows read the
-    /// last valid row of A (never past it). Their outputs land in the rows after the
-    /// valid ones, so the caller must pass an output tile, not C.
-    fn clamp(self, rows: usize, mr: usize) -> Panel {
-        debug_assert!(rows >= 1 && rows <= mr);
-        Panel {
-            a_rows: rows,
-            ..self
-        }
-    }
-
-    /// Offset of A's row `r` (clamped to the valid rows).
-    #[inline(always)]
-    fn a_row(&self, r: usize) -> usize {
-        r.min(self.a_rows - 1) * self.a_rs
-    }
+    load: bool,
+    /// [`Sum::Fused`].
+    fused: bool,
 }
 
 /// The reference loop; the SIMD kernels compute exactly this.
-unsafe fn portable<const MR: usize>(p: Panel) {
+unsafe fn portable<const MR: usize, const FUSED: bool>(p: Panel) {
     const NR: usize = 16;
     let mut acc = [[0f32; NR]; MR];
+    if p.load {
+        for (r, accr) in acc.iter_mut().enumerate() {
+            std::ptr::copy_nonoverlapping(p.c.add(r * p.c_rs), accr.as_mut_ptr(), NR);
+        }
+    }
     for t in 0..p.k {
         let brow = std::slice::from_raw_parts(p.b.add(t * p.b_ks), NR);
         for (r, accr) in acc.iter_mut().enumerate() {
-            let av = *p.a.add(p.a_row(r) + t * p.a_ks);
+            let av = *p.a.add(t * MR + r);
             for (c, &bv) in accr.iter_mut().zip(brow) {
-                *c = av.mul_add(bv, *c);
+                *c = if FUSED {
+                    av.mul_add(bv, *c)
+                } else {
+                    *c + av * bv
+                };
             }
         }
     }
@@ -454,20 +594,31 @@ mod x86 {
     /// one broadcast of A and two FMAs per row and step.
     macro_rules! kernel {
         ($name:ident, $feature:literal, $lanes:literal, $zero:ident, $load:ident,
-         $splat:ident, $fma:ident, $store:ident) => {
+         $splat:ident, $fma:ident, $mul:ident, $add:ident, $store:ident) => {
             #[target_feature(enable = $feature)]
-            pub(super) unsafe fn $name<const MR: usize>(p: Panel) {
-                let rows: [usize; MR] = std::array::from_fn(|r| p.a_row(r));
+            pub(super) unsafe fn $name<const MR: usize, const FUSED: bool>(p: Panel) {
                 let mut acc = [[$zero(); 2]; MR];
+                if p.load {
+                    for (r, accr) in acc.iter_mut().enumerate() {
+                        let row = p.c.add(r * p.c_rs);
+                        accr[0] = $load(row);
+                        accr[1] = $load(row.add($lanes));
+                    }
+                }
                 for t in 0..p.k {
                     let brow = p.b.add(t * p.b_ks);
                     let b0 = $load(brow);
                     let b1 = $load(brow.add($lanes));
-                    let arow = p.a.add(t * p.a_ks);
+                    let arow = p.a.add(t * MR);
                     for (r, accr) in acc.iter_mut().enumerate() {
-                        let av = $splat(*arow.add(rows[r]));
-                        accr[0] = $fma(av, b0, accr[0]);
-                        accr[1] = $fma(av, b1, accr[1]);
+                        let av = $splat(*arow.add(r));
+                        if FUSED {
+                            accr[0] = $fma(av, b0, accr[0]);
+                            accr[1] = $fma(av, b1, accr[1]);
+                        } else {
+                            accr[0] = $add(accr[0], $mul(av, b0));
+                            accr[1] = $add(accr[1], $mul(av, b1));
+                        }
                     }
                 }
                 for (r, accr) in acc.iter().enumerate() {
@@ -487,6 +638,8 @@ mod x86 {
         _mm512_loadu_ps,
         _mm512_set1_ps,
         _mm512_fmadd_ps,
+        _mm512_mul_ps,
+        _mm512_add_ps,
         _mm512_storeu_ps
     );
     kernel!(
@@ -497,6 +650,8 @@ mod x86 {
         _mm256_loadu_ps,
         _mm256_set1_ps,
         _mm256_fmadd_ps,
+        _mm256_mul_ps,
+        _mm256_add_ps,
         _mm256_storeu_ps
     );
 }
@@ -519,14 +674,20 @@ mod tests {
         super::oriented(kern, m, n, k, super::src(a), super::src(b), c, threads);
     }
 
-    /// The defining chain, one element at a time.
+    /// The defining chain, one element at a time (fused, or unfused where
+    /// [`super::Sum::of`] says).
     fn chain(a: View, b: View) -> Vec<f32> {
         let mut out = vec![0f32; a.rows * b.cols];
+        let sum = super::Sum::of(a.rows, b.cols, a.cols, (a.rs, a.cs), (b.rs, b.cs));
         for i in 0..a.rows {
             for j in 0..b.cols {
                 let mut c = 0f32;
                 for t in 0..a.cols {
-                    c = a.at(i, t).mul_add(b.at(t, j), c);
+                    c = if sum == super::Sum::Unfused {
+                        c + a.at(i, t) * b.at(t, j)
+                    } else {
+                        a.at(i, t).mul_add(b.at(t, j), c)
+                    };
                 }
                 out[i * b.cols + j] = c;
             }
@@ -542,6 +703,8 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         for &(m, k, n) in &[
             (1, 1, 1),
+            (5, 2, 40),
+            (40, 9, 1),
             (1, 15, 256),
             (3, 7, 5),
             (8, 1024, 21),
@@ -604,9 +767,39 @@ mod tests {
             for kern in Kernel::available() {
                 for threads in [1, 2] {
                     let mut out = vec![f32::NAN; m * n];
-                    super::matmul_packed(kern, va, &packed, n, &mut out, threads);
+                    super::matmul_packed(kern, va, &packed, n, super::as_uninit(&mut out), threads);
                     assert_eq!(bits(&out), want, "{m}x{k}x{n} {kern:?} {threads}");
                 }
+            }
+        }
+    }
+
+    /// A one-row product with the weights as the forward passes them (acting for one
+    /// state) has gemm 0.15's bits: its matrix-vector path sums unfused in the same order.
+    #[test]
+    fn one_row_products_match_the_reference_kernel() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        for &(k, n) in &[
+            (15, 256),
+            (256, 256),
+            (256, 21),
+            (21, 256),
+            (1024, 1024),
+            (7, 5),
+        ] {
+            let a = random(k, &mut rng);
+            let b = random(k * n, &mut rng);
+            let (va, vb) = (View::new(&a, 1, k), View::new(&b, k, n));
+            let want = bits(&crate::nn::gemm::reference_matmul(va, vb));
+            let mut packed = Vec::new();
+            super::pack(&b, k, n, &mut packed);
+            for kern in Kernel::available() {
+                let mut out = vec![f32::NAN; n];
+                matmul(kern, va, vb, super::as_uninit(&mut out), 1);
+                assert_eq!(bits(&out), want, "1x{k}x{n} {kern:?}");
+                let mut out = vec![f32::NAN; n];
+                super::matmul_packed(kern, va, &packed, n, super::as_uninit(&mut out), 1);
+                assert_eq!(bits(&out), want, "packed 1x{k}x{n} {kern:?}");
             }
         }
     }
@@ -621,7 +814,7 @@ mod tests {
         let want = bits(&chain(va, vb));
         for kern in Kernel::available() {
             let mut out = vec![0f32; m * n];
-            matmul(kern, va, vb, &mut out, 2);
+            matmul(kern, va, vb, super::as_uninit(&mut out), 2);
             assert_eq!(bits(&out), want, "{kern:?}");
         }
     }

@@ -9,6 +9,7 @@
 //! then an add, unfused): there its bits differ from the fixed kernel's in the last places
 //! (tested below to stay within rounding; `bench agent` counts the differing elements).
 
+use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 static REFERENCE: AtomicBool = AtomicBool::new(false);
@@ -66,33 +67,35 @@ impl<'a> View<'a> {
 
 /// `out = a · b`, `out` row-major `a.rows x b.cols` (overwritten, not read).
 pub fn matmul_into(a: View, b: View, out: &mut [f32]) {
-    if !checked(a, b, out) {
+    if !checked(a, b, out.len()) {
+        out.fill(0.0);
         return;
     }
     if reference() {
         reference_into(a, b, out);
     } else {
-        super::fixed::matmul(
-            super::fixed::Kernel::detect(),
-            a,
-            b,
-            out,
-            rayon::current_num_threads(),
-        );
+        fixed_into(a, b, super::fixed::as_uninit(out));
     }
 }
 
-/// Checks shapes and bounds; `false` when there is nothing left to compute (an empty
-/// output, or `k == 0`, whose zero output is written here).
-fn checked(a: View, b: View, out: &mut [f32]) -> bool {
+/// The fixed kernel into `out` (`checked` shapes), which it writes whole.
+fn fixed_into(a: View, b: View, out: &mut [MaybeUninit<f32>]) {
+    super::fixed::matmul(
+        super::fixed::Kernel::detect(),
+        a,
+        b,
+        out,
+        rayon::current_num_threads(),
+    );
+}
+
+/// Checks shapes and bounds for an output of `len` elements; `false` when there is
+/// nothing to compute (an empty output, or `k == 0`: the output is all zeros).
+fn checked(a: View, b: View, len: usize) -> bool {
     let (m, k, n) = (a.rows, a.cols, b.cols);
     assert_eq!(b.rows, k, "matmul: inner dimensions");
-    assert_eq!(out.len(), m * n, "matmul: output length");
-    if m == 0 || n == 0 {
-        return false;
-    }
-    if k == 0 {
-        out.fill(0.0);
+    assert_eq!(len, m * n, "matmul: output length");
+    if m == 0 || n == 0 || k == 0 {
         return false;
     }
     // Every element the kernel reads lies inside its slice.
@@ -109,7 +112,7 @@ fn checked(a: View, b: View, out: &mut [f32]) -> bool {
 /// [`use_reference_kernel`] says: for comparisons of the two kernels' bits.
 pub fn reference_matmul(a: View, b: View) -> Vec<f32> {
     let mut out = vec![0f32; a.rows * b.cols];
-    if checked(a, b, &mut out) {
+    if checked(a, b, out.len()) {
         reference_into(a, b, &mut out);
     }
     out
@@ -149,36 +152,44 @@ fn reference_into(a: View, b: View, out: &mut [f32]) {
 /// that is also given as [`fixed::pack`](super::fixed::pack)'s panels, `packed`: the
 /// kernel reads those (the reference kernel reads `w`).
 pub fn matmul_weights(a: View, w: &[f32], packed: &[f32], n: usize) -> Vec<f32> {
-    if reference() {
+    if reference() || a.rows == 0 || n == 0 || a.cols == 0 {
         return matmul(a, View::new(w, a.cols, n));
     }
-    let mut out = vec![0f32; a.rows * n];
-    if a.rows == 0 || n == 0 {
-        return out;
-    }
     assert!(
-        a.cols == 0 || (a.rows - 1) * a.rs + (a.cols - 1) * a.cs < a.data.len(),
+        (a.rows - 1) * a.rs + (a.cols - 1) * a.cs < a.data.len(),
         "matmul: view out of bounds"
     );
-    if a.cols == 0 {
-        return out;
-    }
-    super::fixed::matmul_packed(
-        super::fixed::Kernel::detect(),
-        a,
-        packed,
-        n,
-        &mut out,
-        rayon::current_num_threads(),
-    );
+    new_output(a.rows * n, |out| {
+        super::fixed::matmul_packed(
+            super::fixed::Kernel::detect(),
+            a,
+            packed,
+            n,
+            out,
+            rayon::current_num_threads(),
+        )
+    })
+}
+
+/// A buffer of `len` elements that `write` fills whole (never zeroed first: the
+/// products' outputs are large, and clearing them cost a few percent of an update).
+fn new_output(len: usize, write: impl FnOnce(&mut [MaybeUninit<f32>])) -> Vec<f32> {
+    let mut out = Vec::with_capacity(len);
+    write(&mut out.spare_capacity_mut()[..len]);
+    // SAFETY: `write` initialised all `len` elements (the kernels write every output).
+    unsafe { out.set_len(len) };
     out
 }
 
 /// `a · b` in a new row-major buffer.
 pub fn matmul(a: View, b: View) -> Vec<f32> {
-    let mut out = vec![0f32; a.rows * b.cols];
-    matmul_into(a, b, &mut out);
-    out
+    let len = a.rows * b.cols;
+    if reference() || !checked(a, b, len) {
+        let mut out = vec![0f32; len];
+        matmul_into(a, b, &mut out);
+        return out;
+    }
+    new_output(len, |out| fixed_into(a, b, out))
 }
 
 /// Helpers for the matmul tests here and in `nn::fixed`.

@@ -78,6 +78,10 @@ pub fn transpose(data: &[f32], rows: usize, cols: usize) -> Vec<f32> {
 /// Matmuls of at least this many multiply-adds are worth a second thread.
 pub(crate) const PARALLEL_MACS: usize = 1 << 21;
 
+/// Weight matrices of at least this many elements are copied into their tensor and
+/// their packed copy on two threads.
+const SYNC_PARALLEL: usize = 1 << 16;
+
 /// Run `a` and `b` concurrently on rayon's pool when `parallel`, else in sequence.
 /// Used to run two independent matmuls at once: each also uses rayon's pool, and two at
 /// once keep both cores busier than one small-m matmul. (`rayon::join`, not a thread
@@ -122,10 +126,17 @@ struct Layer {
 impl Layer {
     /// Copy the host weights into the tensors and the packed copy.
     fn sync(&mut self) {
-        self.wt.copy_from(&self.wh);
-        self.b.copy_from(&self.bh);
         let (i, o) = (self.wt.shape().0, self.b.shape().0);
-        fixed::pack(&self.wh, i, o, &mut self.wp);
+        // Two copies of the weights, on two threads when they are large.
+        let Layer { wt, b, wh, bh, wp } = self;
+        join(
+            i * o >= SYNC_PARALLEL,
+            || {
+                wt.copy_from(wh);
+                b.copy_from(bh);
+            },
+            || fixed::pack(wh, i, o, wp),
+        );
     }
 }
 
