@@ -217,33 +217,32 @@ fn oriented(kern: Kernel, m: usize, n: usize, k: usize, a: Src, b: Src, c: Dst, 
         cs: s.rs,
         packed: false,
     };
-    // `Cᵀ` goes to a row-major buffer and is transposed into `C` once at the end (the
-    // kernel reloads its accumulators after every k block, which a strided `C` makes slow).
-    let transposed = |a: Src, b: Src| {
-        let mut ct = vec![0f32; m * n];
-        let d = Dst {
-            ptr: ct.as_mut_ptr(),
-            rs: m,
-            cs: 1,
-        };
-        run(kern, sum, n, m, k, a, b, d, threads);
-        for i in 0..m {
-            for (j, col) in ct.chunks_exact(m).enumerate() {
-                // SAFETY: (i, j) lies inside C.
-                unsafe { *c.ptr.add(i * c.rs + j * c.cs) = col[i] };
-            }
-        }
+    let ct = Dst {
+        ptr: c.ptr,
+        rs: c.cs,
+        cs: c.rs,
     };
     if b.cs == 1 {
         run(kern, sum, m, n, k, a, b, c, threads);
     } else if a.rs == 1 {
-        transposed(t(b), t(a));
-    } else if n <= m {
+        run(kern, sum, n, m, k, t(b), t(a), ct, threads);
+    } else if k * n <= m * (k + n) {
+        // Copying B (k·n elements) costs less than copying A and writing C transposed.
         let packed = row_major(b, k, n);
         run(kern, sum, m, n, k, a, contiguous(&packed, n), c, threads);
     } else {
         let packed = row_major(t(a), k, m);
-        transposed(t(b), contiguous(&packed, m));
+        run(
+            kern,
+            sum,
+            n,
+            m,
+            k,
+            t(b),
+            contiguous(&packed, m),
+            ct,
+            threads,
+        );
     }
 }
 
@@ -282,15 +281,7 @@ fn run(
     debug_assert_eq!(b.cs, 1);
     let (mr, nr) = kern.tile();
     let (mp, np) = (m.div_ceil(mr), n.div_ceil(nr));
-    // Each thread owns whole tiles, and packs the A rows and B columns it reads: split the
-    // longer side, so that the operand every thread packs whole is the smaller one.
-    let by_cols = if mp < threads {
-        true
-    } else if np < threads {
-        false
-    } else {
-        n >= m
-    };
+    // Split the larger panel count among threads; each thread owns whole tiles.
     let work = |rows: std::ops::Range<usize>, cols: std::ops::Range<usize>| {
         // SAFETY: the tiles of `rows x cols` lie inside the matrices, and no other
         // thread writes them.
@@ -307,30 +298,20 @@ fn run(
     rayon::scope(|s| {
         for part in 1..threads {
             s.spawn(move |_| {
-                if by_cols {
+                if np >= threads || np >= mp {
                     work(0..mp, split(np, part))
                 } else {
                     work(split(mp, part), 0..np)
                 }
             });
         }
-        if by_cols {
+        if np >= threads || np >= mp {
             work(0..mp, split(np, 0))
         } else {
             work(split(mp, 0), 0..np)
         }
     });
 }
-
-/// Depth of one k block. A `B` micro-panel of `KC x 32` floats (32 KiB) stays in L1
-/// while every row panel of the block passes over it; the accumulators are stored to `C`
-/// after a block and loaded back for the next, which leaves each element's chain, and so
-/// its bits, as they are without blocking.
-const KC: usize = 256;
-
-/// Row panels whose packed `A` block (`MC_PANELS * MR x KC`, 64 KiB for the AVX-512 tile)
-/// is packed at once, to stay in L2 while every column panel reads it.
-const MC_PANELS: usize = 8;
 
 /// Every tile in row panels `rows` x column panels `cols`.
 ///
@@ -351,130 +332,64 @@ unsafe fn tiles(
     cols: std::ops::Range<usize>,
 ) {
     let (mr, nr) = kern.tile();
-    let mut a_pack: Vec<f32> = Vec::new();
     let mut b_pack: Vec<f32> = Vec::new();
     let mut tile = [0f32; MAX_TILE];
-    // A single row panel (acting) streams a full column panel of B in place; otherwise
-    // B's k block is copied ([kb][nr] per panel, zero-padded) unless it comes packed: B's
-    // rows are often 4 KiB apart, which maps a whole panel onto a few cache sets.
-    let stream = rows.len() < 2;
-    let ncols = cols.len();
-    for k0 in (0..k).step_by(KC) {
-        let kb = KC.min(k - k0);
-        let first = k0 == 0;
-        if !b.packed {
-            // Every element read is written below (partial panels zero-padded).
-            b_pack.resize(ncols * kb * nr, 0.0);
-            for (q, jp) in cols.clone().enumerate() {
-                let j0 = jp * nr;
-                let nv = nr.min(n - j0);
-                if stream && nv == nr {
-                    continue;
-                }
-                let panel = &mut b_pack[q * kb * nr..(q + 1) * kb * nr];
-                for (r, dst) in panel.chunks_exact_mut(nr).enumerate() {
-                    let src = std::slice::from_raw_parts(b.ptr.add((k0 + r) * b.rs + j0), nv);
-                    dst[..nv].copy_from_slice(src);
-                    dst[nv..].fill(0.0);
-                }
+    let reused = rows.len() >= 2;
+    for jp in cols {
+        let j0 = jp * nr;
+        let nv = nr.min(n - j0);
+        // The panel is copied ([k][nr], zero-padded) when several row panels read it or it
+        // is partial: B's rows are often 4 KiB apart, which maps a whole panel onto a few
+        // cache sets. A single row panel (acting) streams it in place.
+        let (bp, b_ks) = if b.packed {
+            (b.ptr.add((j0 / PANEL) * k * PANEL + j0 % PANEL), PANEL)
+        } else if nv == nr && !reused {
+            (b.ptr.add(j0), b.rs)
+        } else {
+            // Every element is written (a partial panel zero-padded): not cleared first.
+            b_pack.resize(k * nr, 0.0);
+            for (r, dst) in b_pack.chunks_exact_mut(nr).enumerate() {
+                let src = std::slice::from_raw_parts(b.ptr.add(r * b.rs + j0), nv);
+                dst[..nv].copy_from_slice(src);
+                dst[nv..].fill(0.0);
             }
-        }
-        let chunks = rows.clone().step_by(MC_PANELS);
-        for c0 in chunks {
-            let chunk = c0..(c0 + MC_PANELS).min(rows.end);
-            pack_a(kern, m, a, k0, kb, chunk.clone(), &mut a_pack);
-            for (q, jp) in cols.clone().enumerate() {
-                let j0 = jp * nr;
-                let nv = nr.min(n - j0);
-                let (bp, b_ks) = if b.packed {
-                    (
-                        b.ptr
-                            .add((j0 / PANEL) * k * PANEL + k0 * PANEL + j0 % PANEL),
-                        PANEL,
-                    )
-                } else if stream && nv == nr {
-                    (b.ptr.add(k0 * b.rs + j0), b.rs)
-                } else {
-                    (b_pack.as_ptr().add(q * kb * nr), nr)
-                };
-                for (qi, ip) in chunk.clone().enumerate() {
-                    let i0 = ip * mr;
-                    let mv = mr.min(m - i0);
-                    let kr = kernel_rows(kern, mv);
-                    // Straight into C when the kernel writes exactly the valid rows and
-                    // columns; else through `tile`, of which only those are copied out
-                    // (and, after the first k block, first loaded from C).
-                    let direct = nv == nr && c.cs == 1 && kr == mv;
-                    let (out, o_rs) = if direct {
-                        (c.ptr.add(i0 * c.rs + j0), c.rs)
-                    } else {
-                        if !first {
-                            for r in 0..mv {
-                                for t in 0..nv {
-                                    tile[r * nr + t] =
-                                        *c.ptr.add((i0 + r) * c.rs + (j0 + t) * c.cs);
-                                }
-                            }
-                        }
-                        (tile.as_mut_ptr(), nr)
-                    };
-                    let p = Panel {
-                        k: kb,
-                        a: a_pack.as_ptr().add(qi * mr * kb),
-                        b: bp,
-                        b_ks,
-                        c: out,
-                        c_rs: o_rs,
-                        load: !first,
-                        fused: sum == Sum::Fused,
-                    };
-                    panel(kern, p, kr);
-                    if !direct {
-                        for r in 0..mv {
-                            for t in 0..nv {
-                                *c.ptr.add((i0 + r) * c.rs + (j0 + t) * c.cs) = tile[r * nr + t];
-                            }
-                        }
+            (b_pack.as_ptr(), nr)
+        };
+        for ip in rows.clone() {
+            let i0 = ip * mr;
+            let mv = mr.min(m - i0);
+            // Straight into C when the kernel writes exactly the valid rows and columns.
+            let direct = nv == nr && c.cs == 1 && kernel_rows(kern, mv) == mv;
+            let (out, o_rs) = if direct {
+                (c.ptr.add(i0 * c.rs + j0), c.rs)
+            } else {
+                (tile.as_mut_ptr(), nr)
+            };
+            let p = Panel {
+                k,
+                a: a.ptr.add(i0 * a.rs),
+                a_rs: a.rs,
+                a_ks: a.cs,
+                b: bp,
+                b_ks,
+                c: out,
+                c_rs: o_rs,
+                a_rows: usize::MAX,
+                fused: sum == Sum::Fused,
+            };
+            // A partial row panel may run a kernel with more rows (`kernel_rows`): then
+            // it writes into `tile` and only its valid rows are copied out.
+            panel(kern, p, mv);
+            if !direct {
+                for r in 0..mv {
+                    for t in 0..nv {
+                        *c.ptr.add((i0 + r) * c.rs + (j0 + t) * c.cs) = tile[r * nr + t];
                     }
                 }
             }
         }
     }
 }
-
-/// Packs `A`'s row panels `panels`, columns `k0..k0 + kb`, into `out`: panel `q` at
-/// `q * MR * kb`, as `[kb][kr]` with `kr = kernel_rows` of its valid rows; rows past
-/// the valid ones repeat the last (their outputs are dropped).
-#[allow(clippy::too_many_arguments)]
-unsafe fn pack_a(
-    kern: Kernel,
-    m: usize,
-    a: Src,
-    k0: usize,
-    kb: usize,
-    panels: std::ops::Range<usize>,
-    out: &mut Vec<f32>,
-) {
-    let (mr, _) = kern.tile();
-    // Each panel's `kr * kb` elements are written below; the rest is never read.
-    out.resize(panels.len() * mr * kb, 0.0);
-    for (q, ip) in panels.enumerate() {
-        let i0 = ip * mr;
-        let mv = mr.min(m - i0);
-        let kr = kernel_rows(kern, mv);
-        let dst = &mut out[q * mr * kb..q * mr * kb + kr * kb];
-        let rows: [usize; MAX_ROWS] = std::array::from_fn(|r| (i0 + r.min(mv - 1)) * a.rs);
-        for (t, d) in dst.chunks_exact_mut(kr).enumerate() {
-            let col = a.ptr.add((k0 + t) * a.cs);
-            for (r, x) in d.iter_mut().enumerate() {
-                *x = *col.add(rows[r]);
-            }
-        }
-    }
-}
-
-/// Most rows of any kernel's tile.
-const MAX_ROWS: usize = 8;
 
 /// Rows of the kernel that runs for `rows` valid rows (1..=MR), and so writes: the
 /// smallest row count a kernel exists for that covers them.
@@ -487,8 +402,11 @@ fn kernel_rows(kern: Kernel, rows: usize) -> usize {
     }
 }
 
-/// Runs the kernel of `kr` rows ([`kernel_rows`]) on panel `p`.
-unsafe fn panel(kern: Kernel, p: Panel, kr: usize) {
+/// Runs the kernel of [`kernel_rows`] rows for `rows` valid rows of panel `p`; the
+/// kernel's rows past the valid ones repeat the last.
+unsafe fn panel(kern: Kernel, p: Panel, rows: usize) {
+    let kr = kernel_rows(kern, rows);
+    let p = p.clamp(rows, kr);
     if p.fused {
         panel_sum::<true>(kern, p, kr)
     } else {
@@ -542,35 +460,51 @@ impl Sum {
     }
 }
 
-/// One register tile's inputs over one k block: `A` packed (`[k][MR]`, element (r, t)
-/// at `a + t*MR + r`), `B` row `t` at `b + t*b_ks` (tile-width contiguous), output row
-/// `r` at `c + r*c_rs`, which holds the chains so far when `load` (a later k block).
+/// One register tile's inputs: `A` element (r, t) at `a + r*a_rs + t*a_ks`, `B` row `t`
+/// at `b + t*b_ks` (tile-width contiguous), output row `r` at `c + r*c_rs`.
 #[derive(Clone, Copy)]
 struct Panel {
     k: usize,
     a: *const f32,
+    a_rs: usize,
+    a_ks: usize,
     b: *const f32,
     b_ks: usize,
     c: *mut f32,
     c_rs: usize,
-    load: bool,
+    /// Valid rows of A (the kernel's rows past them repeat the last).
+    a_rows: usize,
     /// [`Sum::Fused`].
     fused: bool,
+}
+
+impl Panel {
+    /// For a kernel of `mr` rows run on `rows < mr` valid ones: the extra rows read the
+    /// last valid row of A (never past it). Their outputs land in the rows after the
+    /// valid ones, so the caller must pass an output tile, not C.
+    fn clamp(self, rows: usize, mr: usize) -> Panel {
+        debug_assert!(rows >= 1 && rows <= mr);
+        Panel {
+            a_rows: rows,
+            ..self
+        }
+    }
+
+    /// Offset of A's row `r` (clamped to the valid rows).
+    #[inline(always)]
+    fn a_row(&self, r: usize) -> usize {
+        r.min(self.a_rows - 1) * self.a_rs
+    }
 }
 
 /// The reference loop; the SIMD kernels compute exactly this.
 unsafe fn portable<const MR: usize, const FUSED: bool>(p: Panel) {
     const NR: usize = 16;
     let mut acc = [[0f32; NR]; MR];
-    if p.load {
-        for (r, accr) in acc.iter_mut().enumerate() {
-            std::ptr::copy_nonoverlapping(p.c.add(r * p.c_rs), accr.as_mut_ptr(), NR);
-        }
-    }
     for t in 0..p.k {
         let brow = std::slice::from_raw_parts(p.b.add(t * p.b_ks), NR);
         for (r, accr) in acc.iter_mut().enumerate() {
-            let av = *p.a.add(t * MR + r);
+            let av = *p.a.add(p.a_row(r) + t * p.a_ks);
             for (c, &bv) in accr.iter_mut().zip(brow) {
                 *c = if FUSED {
                     av.mul_add(bv, *c)
@@ -597,21 +531,15 @@ mod x86 {
          $splat:ident, $fma:ident, $mul:ident, $add:ident, $store:ident) => {
             #[target_feature(enable = $feature)]
             pub(super) unsafe fn $name<const MR: usize, const FUSED: bool>(p: Panel) {
+                let rows: [usize; MR] = std::array::from_fn(|r| p.a_row(r));
                 let mut acc = [[$zero(); 2]; MR];
-                if p.load {
-                    for (r, accr) in acc.iter_mut().enumerate() {
-                        let row = p.c.add(r * p.c_rs);
-                        accr[0] = $load(row);
-                        accr[1] = $load(row.add($lanes));
-                    }
-                }
                 for t in 0..p.k {
                     let brow = p.b.add(t * p.b_ks);
                     let b0 = $load(brow);
                     let b1 = $load(brow.add($lanes));
-                    let arow = p.a.add(t * MR);
+                    let arow = p.a.add(t * p.a_ks);
                     for (r, accr) in acc.iter_mut().enumerate() {
-                        let av = $splat(*arow.add(r));
+                        let av = $splat(*arow.add(rows[r]));
                         if FUSED {
                             accr[0] = $fma(av, b0, accr[0]);
                             accr[1] = $fma(av, b1, accr[1]);
