@@ -7,6 +7,13 @@
 //! across hosts whatever SIMD width they have, which a blocked GEMM that sums partial
 //! dot products (gemm 0.19's AVX-512 and AVX2 kernels differ from each other) is not.
 //!
+//! The exception, [`Sum::of`]: where gemm 0.15 (the kernel before this one) sums with a
+//! multiply then an add, so does this one (`c = c + a*b`, same order): a one-row product
+//! with `B`'s rows contiguous (acting for one state), a one-column one, and `k <= 2`.
+//! With it, every product of the 256-256 nets has gemm 0.15's bits, so the shipped
+//! results reproduce (session 16: with fused one-row products, seed 3's chain ended
+//! with a different E15).
+//!
 //! Layout: register tiles of `MR x NR` outputs. The `A` operand is read in place through
 //! its strides (each row panel broadcasts one element per row per step); the `B` operand
 //! is read in place when its rows are contiguous, else the problem is transposed or `B`

@@ -1,13 +1,14 @@
 //! The network's matmuls on host buffers, with [`fixed`](super::fixed)'s kernel: every
-//! output element is one fused multiply-add chain in a fixed order, so a result has the
-//! same bits on every CPU (AVX-512, AVX2 or neither) and thread count.
+//! output element is one multiply-add chain in a fixed order, so a result has the same
+//! bits on every CPU (AVX-512, AVX2 or neither) and thread count.
 //!
 //! The previous kernel, `gemm` 0.15 (the one under dfdx 0.13's CPU matmul) called with
 //! exactly the arguments dfdx passes it, is kept as a reference for `bench agent`'s A/B
-//! ([`use_reference_kernel`]). It sums each element in one chain too, except where it
-//! splits the inner dimension (blocks of up to 512) or takes its one-row path (a multiply
-//! then an add, unfused): there its bits differ from the fixed kernel's in the last places
-//! (tested below to stay within rounding; `bench agent` counts the differing elements).
+//! ([`use_reference_kernel`]). It sums each element in one chain too, fused, or unfused
+//! on its one-row path as the fixed kernel does; but it splits the inner dimension into
+//! blocks of up to 512 (the 1024-1024 net's), and there its bits differ from the fixed
+//! kernel's in the last places (tested below to stay within rounding; `bench agent`
+//! counts the differing elements).
 
 use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicBool, Ordering};
