@@ -160,7 +160,7 @@ pub(super) fn matmul_packed(
     };
     // Packed weights are a row-major `B`.
     let sum = Sum::of(m, n, k, (a.rs, a.cs), (PANEL, 1));
-    run(kern, sum, m, n, k, src(a), sb, c, threads);
+    Problem::new(kern, sum, (m, n, k), src(a), sb, c).run(threads);
 }
 
 /// `threads` for a product this large, else 1 (below [`PARALLEL_MACS`]).
@@ -230,26 +230,16 @@ fn oriented(kern: Kernel, m: usize, n: usize, k: usize, a: Src, b: Src, c: Dst, 
         cs: c.rs,
     };
     if b.cs == 1 {
-        run(kern, sum, m, n, k, a, b, c, threads);
+        Problem::new(kern, sum, (m, n, k), a, b, c).run(threads);
     } else if a.rs == 1 {
-        run(kern, sum, n, m, k, t(b), t(a), ct, threads);
+        Problem::new(kern, sum, (n, m, k), t(b), t(a), ct).run(threads);
     } else if k * n <= m * (k + n) {
         // Copying B (k·n elements) costs less than copying A and writing C transposed.
         let packed = row_major(b, k, n);
-        run(kern, sum, m, n, k, a, contiguous(&packed, n), c, threads);
+        Problem::new(kern, sum, (m, n, k), a, contiguous(&packed, n), c).run(threads);
     } else {
         let packed = row_major(t(a), k, m);
-        run(
-            kern,
-            sum,
-            n,
-            m,
-            k,
-            t(b),
-            contiguous(&packed, m),
-            ct,
-            threads,
-        );
+        Problem::new(kern, sum, (n, m, k), t(b), contiguous(&packed, m), ct).run(threads);
     }
 }
 
@@ -272,9 +262,10 @@ fn contiguous(v: &[f32], cols: usize) -> Src {
     }
 }
 
-/// `C[m, n] = A[m, k] · B[k, n]`, `B`'s rows contiguous (`b.cs == 1`).
-#[allow(clippy::too_many_arguments)]
-fn run(
+/// `C[m, n] = A[m, k] · B[k, n]` with `B`'s rows contiguous (`b.cs == 1`), on one
+/// kernel and summing rule.
+#[derive(Clone, Copy)]
+struct Problem {
     kern: Kernel,
     sum: Sum,
     m: usize,
@@ -283,114 +274,137 @@ fn run(
     a: Src,
     b: Src,
     c: Dst,
-    threads: usize,
-) {
-    debug_assert_eq!(b.cs, 1);
-    let (mr, nr) = kern.tile();
-    let (mp, np) = (m.div_ceil(mr), n.div_ceil(nr));
-    // Split the larger panel count among threads; each thread owns whole tiles.
-    let work = |rows: std::ops::Range<usize>, cols: std::ops::Range<usize>| {
-        // SAFETY: the tiles of `rows x cols` lie inside the matrices, and no other
-        // thread writes them.
-        unsafe { tiles(kern, sum, m, n, k, a, b, c, rows, cols) }
-    };
-    if threads <= 1 {
-        work(0..mp, 0..np);
-        return;
-    }
-    let split = |count: usize, part: usize| {
-        let per = count.div_ceil(threads);
-        (part * per).min(count)..((part + 1) * per).min(count)
-    };
-    rayon::scope(|s| {
-        for part in 1..threads {
-            s.spawn(move |_| {
-                if np >= threads || np >= mp {
-                    work(0..mp, split(np, part))
-                } else {
-                    work(split(mp, part), 0..np)
-                }
-            });
-        }
-        if np >= threads || np >= mp {
-            work(0..mp, split(np, 0))
-        } else {
-            work(split(mp, 0), 0..np)
-        }
-    });
 }
 
-/// Every tile in row panels `rows` x column panels `cols`.
-///
-/// # Safety
-/// `a`, `b`, `c` address `m x k`, `k x n` (rows contiguous) and `m x n` matrices, and no
-/// other thread touches these tiles of `c`.
-#[allow(clippy::too_many_arguments)]
-unsafe fn tiles(
-    kern: Kernel,
-    sum: Sum,
-    m: usize,
-    n: usize,
-    k: usize,
-    a: Src,
-    b: Src,
-    c: Dst,
-    rows: std::ops::Range<usize>,
-    cols: std::ops::Range<usize>,
-) {
-    let (mr, nr) = kern.tile();
-    let mut b_pack: Vec<f32> = Vec::new();
-    let mut tile = [0f32; MAX_TILE];
-    let reused = rows.len() >= 2;
-    for jp in cols {
-        let j0 = jp * nr;
-        let nv = nr.min(n - j0);
-        // The panel is copied ([k][nr], zero-padded) when several row panels read it or it
-        // is partial: B's rows are often 4 KiB apart, which maps a whole panel onto a few
-        // cache sets. A single row panel (acting) streams it in place.
-        let (bp, b_ks) = if b.packed {
-            (b.ptr.add((j0 / PANEL) * k * PANEL + j0 % PANEL), PANEL)
-        } else if nv == nr && !reused {
-            (b.ptr.add(j0), b.rs)
-        } else {
-            // Every element is written (a partial panel zero-padded): not cleared first.
-            b_pack.resize(k * nr, 0.0);
-            for (r, dst) in b_pack.chunks_exact_mut(nr).enumerate() {
-                let src = std::slice::from_raw_parts(b.ptr.add(r * b.rs + j0), nv);
-                dst[..nv].copy_from_slice(src);
-                dst[nv..].fill(0.0);
-            }
-            (b_pack.as_ptr(), nr)
+impl Problem {
+    fn new(
+        kern: Kernel,
+        sum: Sum,
+        (m, n, k): (usize, usize, usize),
+        a: Src,
+        b: Src,
+        c: Dst,
+    ) -> Problem {
+        debug_assert_eq!(b.cs, 1);
+        Problem {
+            kern,
+            sum,
+            m,
+            n,
+            k,
+            a,
+            b,
+            c,
+        }
+    }
+
+    /// Computes `C` on up to `threads` threads.
+    fn run(self, threads: usize) {
+        let Problem { kern, m, n, .. } = self;
+        let (mr, nr) = kern.tile();
+        let (mp, np) = (m.div_ceil(mr), n.div_ceil(nr));
+        // Split the larger panel count among threads; each thread owns whole tiles.
+        let work = |rows: std::ops::Range<usize>, cols: std::ops::Range<usize>| {
+            // SAFETY: the tiles of `rows x cols` lie inside the matrices, and no other
+            // thread writes them.
+            unsafe { self.tiles(rows, cols) }
         };
-        for ip in rows.clone() {
-            let i0 = ip * mr;
-            let mv = mr.min(m - i0);
-            // Straight into C when the kernel writes exactly the valid rows and columns.
-            let direct = nv == nr && c.cs == 1 && kernel_rows(kern, mv) == mv;
-            let (out, o_rs) = if direct {
-                (c.ptr.add(i0 * c.rs + j0), c.rs)
+        if threads <= 1 {
+            work(0..mp, 0..np);
+            return;
+        }
+        let split = |count: usize, part: usize| {
+            let per = count.div_ceil(threads);
+            (part * per).min(count)..((part + 1) * per).min(count)
+        };
+        rayon::scope(|s| {
+            for part in 1..threads {
+                s.spawn(move |_| {
+                    if np >= threads || np >= mp {
+                        work(0..mp, split(np, part))
+                    } else {
+                        work(split(mp, part), 0..np)
+                    }
+                });
+            }
+            if np >= threads || np >= mp {
+                work(0..mp, split(np, 0))
             } else {
-                (tile.as_mut_ptr(), nr)
+                work(split(mp, 0), 0..np)
+            }
+        });
+    }
+
+    /// Every tile in row panels `rows` x column panels `cols`.
+    ///
+    /// # Safety
+    /// `a`, `b`, `c` address `m x k`, `k x n` (rows contiguous) and `m x n` matrices, and no
+    /// other thread touches these tiles of `c`.
+    unsafe fn tiles(self, rows: std::ops::Range<usize>, cols: std::ops::Range<usize>) {
+        let Problem {
+            kern,
+            sum,
+            m,
+            n,
+            k,
+            a,
+            b,
+            c,
+        } = self;
+        let (mr, nr) = kern.tile();
+        let mut b_pack: Vec<f32> = Vec::new();
+        let mut tile = [0f32; MAX_TILE];
+        let reused = rows.len() >= 2;
+        for jp in cols {
+            let j0 = jp * nr;
+            let nv = nr.min(n - j0);
+            // The panel is copied ([k][nr], zero-padded) when several row panels read it or it
+            // is partial: B's rows are often 4 KiB apart, which maps a whole panel onto a few
+            // cache sets. A single row panel (acting) streams it in place.
+            let (bp, b_ks) = if b.packed {
+                (b.ptr.add((j0 / PANEL) * k * PANEL + j0 % PANEL), PANEL)
+            } else if nv == nr && !reused {
+                (b.ptr.add(j0), b.rs)
+            } else {
+                // Every element is written (a partial panel zero-padded): not cleared first.
+                b_pack.resize(k * nr, 0.0);
+                for (r, dst) in b_pack.chunks_exact_mut(nr).enumerate() {
+                    let src = std::slice::from_raw_parts(b.ptr.add(r * b.rs + j0), nv);
+                    dst[..nv].copy_from_slice(src);
+                    dst[nv..].fill(0.0);
+                }
+                (b_pack.as_ptr(), nr)
             };
-            let p = Panel {
-                k,
-                a: a.ptr.add(i0 * a.rs),
-                a_rs: a.rs,
-                a_ks: a.cs,
-                b: bp,
-                b_ks,
-                c: out,
-                c_rs: o_rs,
-                a_rows: usize::MAX,
-                fused: sum == Sum::Fused,
-            };
-            // A partial row panel may run a kernel with more rows (`kernel_rows`): then
-            // it writes into `tile` and only its valid rows are copied out.
-            panel(kern, p, mv);
-            if !direct {
-                for r in 0..mv {
-                    for t in 0..nv {
-                        *c.ptr.add((i0 + r) * c.rs + (j0 + t) * c.cs) = tile[r * nr + t];
+            for ip in rows.clone() {
+                let i0 = ip * mr;
+                let mv = mr.min(m - i0);
+                // Straight into C when the kernel writes exactly the valid rows and columns.
+                let direct = nv == nr && c.cs == 1 && kernel_rows(kern, mv) == mv;
+                let (out, o_rs) = if direct {
+                    (c.ptr.add(i0 * c.rs + j0), c.rs)
+                } else {
+                    (tile.as_mut_ptr(), nr)
+                };
+                let p = Panel {
+                    k,
+                    a: a.ptr.add(i0 * a.rs),
+                    a_rs: a.rs,
+                    a_ks: a.cs,
+                    b: bp,
+                    b_ks,
+                    c: out,
+                    c_rs: o_rs,
+                    a_rows: usize::MAX,
+                    fused: sum == Sum::Fused,
+                };
+                // A partial row panel may run a kernel with more rows (`kernel_rows`): then
+                // it writes into `tile` and only its valid rows are copied out.
+                panel(kern, p, mv);
+                if !direct {
+                    for r in 0..mv {
+                        for t in 0..nv {
+                            *c.ptr.add((i0 + r) * c.rs + (j0 + t) * c.cs) = tile[r * nr + t];
+                        }
                     }
                 }
             }
