@@ -212,9 +212,10 @@ pub(super) fn matmul(kern: Kernel, a: View, b: View, out: &mut [MaybeUninit<f32>
     oriented(kern, m, n, k, src(a), src(b), c, threads);
 }
 
-/// Runs `C = A·B` or, when that reads fewer copied elements, the same chains as
-/// `Cᵀ = Bᵀ·Aᵀ`: the kernel wants its second operand's rows contiguous, so `B` is used in
-/// place if `b.cs == 1`, `Aᵀ` if `a.rs == 1`, else the smaller of the two is copied.
+/// Runs `C = A·B` or, when that copies fewer elements, the same chains as `Cᵀ = Bᵀ·Aᵀ`:
+/// the kernel wants its second operand's rows contiguous, so `B` is used in place if
+/// `b.cs == 1`, `Aᵀ` if `a.rs == 1`, else `B` is copied (k·n elements) or `A` (k·m, and
+/// `C` is then written transposed), whichever is less.
 #[allow(clippy::too_many_arguments)]
 fn oriented(kern: Kernel, m: usize, n: usize, k: usize, a: Src, b: Src, c: Dst, threads: usize) {
     let sum = Sum::of(m, n, k, (a.rs, a.cs), (b.rs, b.cs));
@@ -395,7 +396,7 @@ impl Problem {
                     c: out,
                     c_rs: o_rs,
                     a_rows: usize::MAX,
-                    fused: sum == Sum::Fused,
+                    sum,
                 };
                 // A partial row panel may run a kernel with more rows (`kernel_rows`): then
                 // it writes into `tile` and only its valid rows are copied out.
@@ -428,10 +429,9 @@ fn kernel_rows(kern: Kernel, rows: usize) -> usize {
 unsafe fn panel(kern: Kernel, p: Panel, rows: usize) {
     let kr = kernel_rows(kern, rows);
     let p = p.clamp(rows, kr);
-    if p.fused {
-        panel_sum::<true>(kern, p, kr)
-    } else {
-        panel_sum::<false>(kern, p, kr)
+    match p.sum {
+        Sum::Fused => panel_sum::<true>(kern, p, kr),
+        Sum::Unfused => panel_sum::<false>(kern, p, kr),
     }
 }
 
@@ -495,8 +495,7 @@ struct Panel {
     c_rs: usize,
     /// Valid rows of A (the kernel's rows past them repeat the last).
     a_rows: usize,
-    /// [`Sum::Fused`].
-    fused: bool,
+    sum: Sum,
 }
 
 impl Panel {

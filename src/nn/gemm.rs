@@ -185,10 +185,13 @@ fn new_output(len: usize, write: impl FnOnce(&mut [MaybeUninit<f32>])) -> Vec<f3
 /// `a · b` in a new row-major buffer.
 pub fn matmul(a: View, b: View) -> Vec<f32> {
     let len = a.rows * b.cols;
-    if reference() || !checked(a, b, len) {
+    if reference() {
         let mut out = vec![0f32; len];
         matmul_into(a, b, &mut out);
         return out;
+    }
+    if !checked(a, b, len) {
+        return vec![0f32; len];
     }
     new_output(len, |out| fixed_into(a, b, out))
 }
