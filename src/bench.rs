@@ -131,7 +131,7 @@ pub fn bench_e2e(
     let task = Task::default();
     let mut out = Vec::new();
     for hidden in hiddens {
-        let mut envs_v = crate::pipeline::runner::build_envs(&hand, &fingers, &task, envs, 1, 0)?;
+        let mut envs_v = crate::env::build_envs(&hand, &fingers, &task, envs, 1, 0)?;
         let layout = envs_v[0].layout().clone();
         let cfg = AgentConfig {
             hidden: hidden.clone(),

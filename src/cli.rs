@@ -1,4 +1,5 @@
-//! Command-line types (clap derive) only; `main.rs` turns them into actions.
+//! Command-line types (clap derive) only; `commands` turns them into actions.
+pub use crate::pipeline::executor::ExecutorKind;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -114,30 +115,33 @@ pub enum Command {
     /// finished trials and resumes an interrupted one.
     Sweep(SweepArgs),
     /// Measure speed (physics, env, agent) for docs/performance.md.
-    Bench {
-        /// What to measure: env, agent, e2e (training on E8) or all.
-        #[arg(default_value = "all")]
-        what: String,
-        /// Seconds per measurement, exactly (default: 2 for env, 20 for e2e; 5 with --quick).
-        #[arg(long)]
-        seconds: Option<f64>,
-        /// Threads for batched env stepping.
-        #[arg(long, default_value_t = 2)]
-        threads: usize,
-        /// Fewer repetitions (rough figures, fast).
-        #[arg(long)]
-        quick: bool,
-        /// e2e: hidden sizes to measure, e.g. `--hidden 256,256` (repeatable; default
-        /// 1024,1024 and 256,256).
-        #[arg(long)]
-        hidden: Vec<String>,
-        /// e2e: envs stepped together.
-        #[arg(long, default_value_t = 2)]
-        envs: usize,
-        /// e2e: action mode, single or simultaneous.
-        #[arg(long, default_value = "single")]
-        mode: String,
-    },
+    Bench(BenchArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// What to measure: env, agent, e2e (training on E8) or all.
+    #[arg(default_value = "all")]
+    pub what: String,
+    /// Seconds per measurement, exactly (default: 2 for env, 20 for e2e; 5 with --quick).
+    #[arg(long)]
+    pub seconds: Option<f64>,
+    /// Threads for batched env stepping.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Fewer repetitions (rough figures, fast).
+    #[arg(long)]
+    pub quick: bool,
+    /// e2e: hidden sizes to measure, e.g. `--hidden 256,256` (repeatable; default
+    /// 1024,1024 and 256,256).
+    #[arg(long)]
+    pub hidden: Vec<String>,
+    /// e2e: envs stepped together.
+    #[arg(long, default_value_t = 2)]
+    pub envs: usize,
+    /// e2e: action mode, single or simultaneous.
+    #[arg(long, default_value = "single")]
+    pub mode: String,
 }
 
 #[derive(Debug, clap::Args)]
@@ -177,8 +181,8 @@ pub struct RunArgs {
     /// Where stage runs execute: `local` (in this process), `slurm` (one sbatch job per
     /// stage run, arrays over seeds, dependencies along the DAG) or `processes` (the same
     /// jobs as child processes on this machine).
-    #[arg(long, default_value = "local", value_parser = ["local", "slurm", "processes"])]
-    pub executor: String,
+    #[arg(long, value_enum, default_value = "local")]
+    pub executor: ExecutorKind,
     #[command(flatten)]
     pub slurm: SlurmArgs,
 }
@@ -260,11 +264,12 @@ pub struct SweepArgs {
     /// Where checkpoints are written.
     #[arg(long, default_value = "checkpoints")]
     pub checkpoints: PathBuf,
-    /// Where trials run: `local` (threads in this process, --jobs at a time) or `slurm`
+    /// Where trials run: `local` (threads in this process, --jobs at a time), `slurm`
     /// (one sbatch job per trial and seed, arrays of trials, after the shared
-    /// ancestors' jobs; bayes submits its GP proposals in batches of --jobs).
-    #[arg(long, default_value = "local", value_parser = ["local", "slurm"])]
-    pub executor: String,
+    /// ancestors' jobs; bayes submits its GP proposals in batches of --jobs) or
+    /// `processes` (the same jobs as child processes on this machine).
+    #[arg(long, value_enum, default_value = "local")]
+    pub executor: ExecutorKind,
     #[command(flatten)]
     pub slurm: SlurmArgs,
 }

@@ -1,9 +1,9 @@
 //! `curriculum`: teach simulated robot hands to grasp from touch with deep Q-learning,
 //! with curricula as a YAML DAG of stages and network surgery as a first-class stage.
 //!
-//! Module map: see ../shared/DESIGN.md and docs/architecture.md.
-// `unsafe` is denied everywhere but in src/mujoco/ (the FFI) and src/nn/gemm.rs (one
-// bounds-checked call into the matmul kernel).
+//! Module map: docs/architecture.md.
+// `unsafe` is denied everywhere but in src/mujoco/ (the FFI) and src/nn/kernel/ (the
+// matmul kernel's raw pointers and SIMD intrinsics).
 #![deny(unsafe_code)]
 
 pub mod agent;
@@ -11,7 +11,9 @@ pub mod bench;
 pub mod checkpoint;
 pub mod cli;
 pub mod commands;
+pub mod console;
 pub mod env;
+pub mod error;
 pub mod hand;
 pub mod inspect;
 pub mod layout;

@@ -33,7 +33,7 @@ fn grid_enumerates_every_point_exactly_once_in_row_major_order() {
         ("agent.batch", Dist::IntUniform([16, 17])),
     ]);
     assert_eq!(s.grid_size(), Some(12));
-    let mut g = sampler::make(Method::Grid, &s, 0, 0);
+    let mut g = curriculum::sweep::spec::sampler_for(Method::Grid, &s, 0, 0);
     let mut seen = Vec::new();
     let mut k = 0;
     while let Some(p) = g.propose(k, &History::default()) {
@@ -60,7 +60,7 @@ fn random_respects_bounds_and_log_scale_and_is_seeded() {
         ("agent.epsilon.over_episodes", Dist::IntUniform([200, 203])),
     ]);
     let draw = |seed: u64| -> Vec<Vec<Value>> {
-        let mut r = sampler::make(Method::Random, &s, seed, 0);
+        let mut r = curriculum::sweep::spec::sampler_for(Method::Random, &s, seed, 0);
         (0..4000)
             .map(|k| s.decode(&r.propose(k, &History::default()).unwrap()))
             .collect()
@@ -97,7 +97,7 @@ fn bayes_proposes_inside_bounds_and_beats_its_random_start_on_a_noisy_quadratic(
     use rand::SeedableRng;
     let s = space(&[("agent.lr", Dist::Uniform([0.0, 1.0]))]);
     for seed in [1u64, 2, 3] {
-        let mut b = sampler::make(Method::Bayes, &s, seed, 4);
+        let mut b = curriculum::sweep::spec::sampler_for(Method::Bayes, &s, seed, 4);
         let mut noise = rand_chacha::ChaCha8Rng::seed_from_u64(seed + 100);
         let mut h = History::default();
         for k in 0..16 {
@@ -145,7 +145,7 @@ fn bayes_never_proposes_the_same_parameters_twice_and_stops_when_a_discrete_spac
         ),
         ("agent.batch", Dist::IntUniform([16, 17])),
     ]);
-    let mut b = sampler::make(Method::Bayes, &s, 11, 2);
+    let mut b = curriculum::sweep::spec::sampler_for(Method::Bayes, &s, 11, 2);
     let mut h = History::default();
     let mut seen = Vec::new();
     for k in 0..10 {
@@ -176,7 +176,7 @@ fn bayes_never_proposes_the_same_parameters_twice_and_stops_when_a_discrete_spac
 #[test]
 fn bayes_constant_liar_spreads_a_batch() {
     let s = space(&[("agent.lr", Dist::Uniform([0.0, 1.0]))]);
-    let mut b = sampler::make(Method::Bayes, &s, 5, 3);
+    let mut b = curriculum::sweep::spec::sampler_for(Method::Bayes, &s, 5, 3);
     let mut h = History::default();
     for (x, y) in [(0.1, 0.4), (0.5, 0.05), (0.9, 0.3)] {
         h.done.push((vec![x], y));
@@ -313,7 +313,7 @@ fn bad_sweep_files_exit_2_naming_file_and_line() {
 /// trial 3 as running, whether or not trial 3 has ended by then.
 #[test]
 fn bayes_batches_see_a_fixed_history_whichever_trial_ends_first() {
-    use curriculum::sweep::run::{fixed_lag_history, Proposal, Proposals};
+    use curriculum::sweep::proposals::{fixed_lag_history, Proposal, Proposals};
     let (_dir, f) = setup(
         "name: b\nbase: tiny.yaml\nstage: tuned\nmethod: bayes\ntrials: 6\ninitial: 2\nseed: 1\n\
          objective: final\nspace:\n  agent.lr: {uniform: [0.001, 0.01]}\n",
@@ -516,12 +516,12 @@ fn shipped_sweeps_pass_a_dry_run() {
 fn recorded_proposals_read_back_bit_for_bit() {
     // A value read back one ULP off would be a changed stage spec: a finished trial would
     // rerun on every resume.
-    use curriculum::sweep::run::{Proposal, Proposals};
+    use curriculum::sweep::proposals::{Proposal, Proposals};
     let s = space(&[
         ("agent.lr", Dist::LogUniform([5e-5, 3e-3])),
         ("task.joint_step", Dist::Uniform([0.02, 0.08])),
     ]);
-    let mut r = sampler::make(Method::Random, &s, 1, 0);
+    let mut r = curriculum::sweep::spec::sampler_for(Method::Random, &s, 1, 0);
     let trials: Vec<Proposal> = (0..2000)
         .map(|k| {
             let point = r.propose(k, &History::default()).unwrap();

@@ -1,5 +1,4 @@
-//! The stage graph (petgraph): edges from `from:`, `graft.from` and `after:`.
-use super::spec::FileSpec;
+//! The stage graph (petgraph): an edge from each dependency to its dependant.
 use petgraph::graph::{DiGraph, NodeIndex};
 use std::collections::BTreeMap;
 
@@ -10,30 +9,6 @@ pub struct Graph {
 }
 
 impl Graph {
-    /// Build from the parsed file (unknown names were rejected before).
-    pub fn new(spec: &FileSpec) -> Graph {
-        let mut g = DiGraph::new();
-        let mut idx = BTreeMap::new();
-        let order: Vec<String> = spec.stages.keys().cloned().collect();
-        for n in &order {
-            idx.insert(n.clone(), g.add_node(n.clone()));
-        }
-        for (n, s) in spec.stages.iter() {
-            let deps = s
-                .from
-                .iter()
-                .map(super::spec::FromRef::stage)
-                .chain(s.graft.as_ref().map(|x| x.from.stage()))
-                .chain(&s.after);
-            for d in deps {
-                if let (Some(&a), Some(&b)) = (idx.get(d), idx.get(n)) {
-                    g.add_edge(a, b, ());
-                }
-            }
-        }
-        Graph { g, idx, order }
-    }
-
     /// Build from (stage, dependencies) pairs.
     pub fn from_deps(stages: &[(String, Vec<String>)]) -> Graph {
         let mut g = DiGraph::new();
@@ -104,26 +79,41 @@ impl Graph {
         out
     }
 
-    /// Stages in an order where every dependency comes first; ties keep file order.
+    /// Stages in an order where every dependency comes first; ties keep file order (the
+    /// first stage in the file whose dependencies are all placed comes next). Stages on a
+    /// cycle are left out: callers check `find_cycle` first.
     pub fn topo_order(&self) -> Vec<String> {
-        let mut done: Vec<String> = Vec::new();
-        while done.len() < self.order.len() {
-            let before = done.len();
-            for n in &self.order {
-                if done.contains(n) {
-                    continue;
-                }
-                let ready = self
-                    .g
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
+        let pos: BTreeMap<&str, usize> = self
+            .order
+            .iter()
+            .enumerate()
+            .map(|(i, n)| (n.as_str(), i))
+            .collect();
+        let mut waiting: Vec<usize> = self
+            .order
+            .iter()
+            .map(|n| {
+                self.g
                     .neighbors_directed(self.idx[n], petgraph::Direction::Incoming)
-                    .all(|d| done.contains(&self.g[d]));
-                if ready {
-                    done.push(n.clone());
-                    break;
+                    .count()
+            })
+            .collect();
+        let mut ready: BinaryHeap<Reverse<usize>> = (0..self.order.len())
+            .filter(|&i| waiting[i] == 0)
+            .map(Reverse)
+            .collect();
+        let mut done = Vec::with_capacity(self.order.len());
+        while let Some(Reverse(i)) = ready.pop() {
+            let n = &self.order[i];
+            done.push(n.clone());
+            for c in self.g.neighbors(self.idx[n]) {
+                let ci = pos[self.g[c].as_str()];
+                waiting[ci] -= 1;
+                if waiting[ci] == 0 {
+                    ready.push(Reverse(ci));
                 }
-            }
-            if done.len() == before {
-                break; // a cycle: callers check find_cycle first
             }
         }
         done

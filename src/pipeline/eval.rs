@@ -53,13 +53,13 @@ pub fn prepare(
     seed: u64,
     n_envs: usize,
 ) -> anyhow::Result<Prepared> {
-    let ck = Checkpoint::load(path).map_err(crate::commands::bad_input)?;
-    let hand = Hand::by_name(&ck.meta.hand).map_err(crate::commands::bad_input)?;
+    let ck = Checkpoint::load(path).map_err(crate::error::bad_input)?;
+    let hand = Hand::by_name(&ck.meta.hand).map_err(crate::error::bad_input)?;
     let mut task = match task {
         Some(t) => t,
         None => match &ck.meta.task {
             Some(v) => serde_json::from_value(v.clone()).map_err(|e| {
-                crate::commands::bad_input(format!(
+                crate::error::bad_input(format!(
                     "{}: stored task does not parse: {e}",
                     path.display()
                 ))
@@ -68,19 +68,19 @@ pub fn prepare(
         },
     };
     overrides(&mut task);
-    task.validate("task.").map_err(crate::commands::bad_input)?;
+    task.validate("task.").map_err(crate::error::bad_input)?;
     let agent = super::nets::acting_agent(&ck, mode, seed)?;
     let layout = ck.meta.layout.clone();
     // A task the hand cannot run (a start height outside the arm's range, ...) is the
     // user's input: exit 2.
-    let envs = super::runner::build_envs(&hand, &ck.meta.fingers, &task, n_envs.max(1), seed, 0)
-        .map_err(|e| crate::commands::bad_input(format!("{}: {e:#}", path.display())))?;
+    let envs = crate::env::build_envs(&hand, &ck.meta.fingers, &task, n_envs.max(1), seed, 0)
+        .map_err(|e| crate::error::bad_input(format!("{}: {e:#}", path.display())))?;
     if envs[0].layout() != &layout {
         let want = crate::checkpoint::Expect {
             layout: Some(envs[0].layout()),
             ..Default::default()
         };
-        return Err(crate::commands::bad_input(format!(
+        return Err(crate::error::bad_input(format!(
             "{}: the checkpoint's network does not fit hand `{}` with fingers [{}] on this task:\n  {}",
             path.display(),
             hand.name(),

@@ -1,8 +1,12 @@
-//! `curriculum dag` and `curriculum inspect DIR`.
-use super::lock::Lock;
-use super::runner::{deps, loader_graft_note, lock_rows, Planned};
+//! `curriculum dag` and `curriculum inspect DIR`: the stage graph with each stage's
+//! status, and a checkpoint folder's stages, as text.
+use super::lock::{Lock, Outcome};
+use super::paths::{curriculum_dir, run_active};
+use super::plan::{plan_from_lock, Planned, Status};
 use super::spec::{Curriculum, StageKind};
+use super::stage::loader_graft_note;
 use crate::inspect::Table;
+use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::path::Path;
 
@@ -150,20 +154,21 @@ pub fn mermaid(cur: &Curriculum, planned: &[Planned]) -> String {
         );
     }
     for st in &cur.stages {
-        for d in deps(st) {
+        for d in st.deps() {
             let arrow = if st.parent.as_deref() == Some(d.as_str()) {
                 "-->"
             } else {
                 "-.->"
             };
-            let _ = writeln!(s, "  {} {arrow} {}", id(&d), id(&st.name));
+            let _ = writeln!(s, "  {} {arrow} {}", id(d), id(&st.name));
         }
     }
     s
 }
 
-/// `inspect DIR`: DIR is `checkpoints/<curriculum>`; its lock says which stages exist.
-pub fn inspect_dir(dir: &Path, json: bool) -> anyhow::Result<i32> {
+/// `inspect DIR`: DIR is `checkpoints/<curriculum>` (or one seed's folder in it); its
+/// lock says which stages exist. A folder of seeds shows each seed's in turn.
+pub fn inspect_dir(dir: &Path, json: bool) -> anyhow::Result<String> {
     let lock_path = dir.join("curriculum.lock");
     // A multi-seed folder: each seed-<n>/ in turn.
     let mut seeds: Vec<std::path::PathBuf> = std::fs::read_dir(dir)
@@ -181,23 +186,23 @@ pub fn inspect_dir(dir: &Path, json: bool) -> anyhow::Result<i32> {
         .unwrap_or_default();
     if !lock_path.exists() && !seeds.is_empty() {
         seeds.sort();
+        let mut out = String::new();
         for sd in seeds {
-            inspect_dir(&sd, json)?;
+            out.push_str(&inspect_dir(&sd, json)?);
         }
-        return Ok(0);
+        return Ok(out);
     }
     if !lock_path.exists() {
-        return Err(crate::commands::bad_input(format!(
+        return Err(crate::error::bad_input(format!(
             "{}: no curriculum.lock here; is this a curriculum's checkpoint folder?",
             dir.display()
         )));
     }
     let lock = Lock::load(&lock_path)?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&lock)?);
-        return Ok(0);
+        return Ok(format!("{}\n", serde_json::to_string_pretty(&lock)?));
     }
-    println!("curriculum {} ({})", lock.curriculum, dir.display());
+    let mut out = format!("curriculum {} ({})\n", lock.curriculum, dir.display());
     let mut t = Table::new(&[
         "stage",
         "status",
@@ -263,8 +268,9 @@ pub fn inspect_dir(dir: &Path, json: bool) -> anyhow::Result<i32> {
             ck_state,
         ]);
     }
-    println!("{}", t.render("  "));
-    Ok(0)
+    out.push_str(&t.render("  "));
+    out.push('\n');
+    Ok(out)
 }
 
 /// `dag`: load, plan against the lock, print.
@@ -275,10 +281,9 @@ pub fn dag(
     as_mermaid: bool,
 ) -> anyhow::Result<String> {
     let planned = if cur.seeds.is_empty() {
-        lock_rows(cur, root)?.1
+        plan_from_lock(cur, root)?.1
     } else {
-        let curs = crate::report::seed_curricula(cur, &[])?;
-        super::runner::seed_summary(&curs, root)?
+        seed_summary(&super::source::runs(cur, &cur.seeds)?, root)?
     };
     Ok(if as_dot {
         dot(cur, &planned)
@@ -287,4 +292,45 @@ pub fn dag(
     } else {
         tree(cur, &planned)
     })
+}
+
+/// Every stage's status over the seeds of a multi-seed curriculum, compactly
+/// (`4/5 done, 1 running`).
+fn seed_summary(curs: &[Curriculum], root: &Path) -> anyhow::Result<Vec<Planned>> {
+    let mut per_seed = Vec::new();
+    for c in curs {
+        let active = run_active(&curriculum_dir(c, root));
+        per_seed.push((plan_from_lock(c, root)?.1, active));
+    }
+    let Some((first, _)) = per_seed.first() else {
+        return Ok(Vec::new());
+    };
+    let mut out = Vec::new();
+    for p in first {
+        let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+        for (planned, active) in &per_seed {
+            let st = planned.iter().find(|q| q.name == p.name).map(|q| &q.status);
+            let k = match st {
+                Some(Status::UpToDate(Outcome::Done)) => "done",
+                Some(Status::UpToDate(Outcome::UntilNotMet)) => "until not met",
+                Some(Status::WouldRun(r)) if r.is_incomplete() && *active => "running",
+                Some(Status::WouldRun(r)) if r.is_incomplete() => "incomplete",
+                Some(Status::WouldRun(_)) => "to run",
+                Some(Status::Blocked(_)) => "blocked",
+                _ => "other",
+            };
+            *counts.entry(k).or_default() += 1;
+        }
+        let n = per_seed.len();
+        let done = counts.remove("done").unwrap_or(0);
+        let mut parts = vec![format!("{done}/{n} done")];
+        parts.extend(counts.iter().map(|(k, v)| format!("{v} {k}")));
+        out.push(Planned {
+            name: p.name.clone(),
+            fingerprint: String::new(),
+            spec_hash: String::new(),
+            status: Status::Summary(parts.join(", ")),
+        });
+    }
+    Ok(out)
 }

@@ -8,7 +8,7 @@
 pub mod stats;
 
 use crate::pipeline::lock::{Lock, Outcome};
-use crate::pipeline::runner::curriculum_dir;
+use crate::pipeline::paths::curriculum_dir;
 use crate::pipeline::spec::{Curriculum, StageKind};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -85,17 +85,8 @@ pub struct StageReport {
 
 /// The seeds of a curriculum: its `seeds:` list or `--seeds`, else its one seed.
 pub fn seed_curricula(cur: &Curriculum, seeds: &[u64]) -> anyhow::Result<Vec<Curriculum>> {
-    let list = if seeds.is_empty() {
-        cur.seeds.clone()
-    } else {
-        seeds.to_vec()
-    };
-    if list.is_empty() {
-        return Ok(vec![cur.clone()]);
-    }
-    list.iter()
-        .map(|&s| cur.for_seed(s).map_err(crate::commands::bad_input))
-        .collect()
+    let list = if seeds.is_empty() { &cur.seeds } else { seeds };
+    crate::pipeline::source::runs(cur, list)
 }
 
 /// What one seed's run of `stage` left.
@@ -113,7 +104,7 @@ pub fn seed_result(c: &Curriculum, root: &Path, stage: &str) -> anyhow::Result<O
         if !fin.exists() || crate::checkpoint::file_hash(&fin).ok() != e.checkpoint_hash {
             return Ok(None);
         }
-        let current = crate::pipeline::runner::fingerprints(c)
+        let current = crate::pipeline::plan::fingerprints(c)
             .into_iter()
             .find(|(name, ..)| name == stage)
             .map(|(.., fingerprint)| fingerprint);

@@ -1,7 +1,7 @@
 //! What a sweep writes and prints: `trials.csv`, `best.yaml`, `sweep.svg` and the
 //! `--report` table. Results are read back from the trials' own lock files (the runner's
 //! record), never kept apart from them.
-use super::run::{Proposal, Proposals};
+use super::proposals::{Proposal, Proposals};
 use super::space::{show_value, Dist};
 use super::spec::{Objective, Sweep};
 use crate::report::stats;
@@ -45,7 +45,7 @@ pub fn collect_one(sw: &Sweep, root: &Path, p: &Proposal) -> anyhow::Result<Tria
     for seed in sw.seed_list() {
         let tc = sw
             .trial_curriculum(p.trial, &p.values, seed)
-            .map_err(crate::commands::bad_input)?;
+            .map_err(crate::error::bad_input)?;
         let row = match crate::report::seed_result(&tc, root, &sw.stage)? {
             Some(r) => SeedRow {
                 seed: seed.unwrap_or(tc.seed),

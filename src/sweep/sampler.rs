@@ -101,16 +101,3 @@ impl Sampler for RandomSampler {
         Some(uniform_point(&mut trial_rng(self.seed, k), self.dims))
     }
 }
-
-/// The sampler a sweep file asks for.
-pub fn make(method: Method, space: &Space, seed: u64, initial: usize) -> Box<dyn Sampler> {
-    match method {
-        Method::Grid => Box::new(GridSampler::new(space.clone())),
-        Method::Random => Box::new(RandomSampler::new(space.dims(), seed)),
-        Method::Bayes => Box::new(super::bayes::BayesSampler::new(
-            space.clone(),
-            seed,
-            initial,
-        )),
-    }
-}

@@ -9,6 +9,7 @@
 use super::sampler::Method;
 use super::space::{Dist, Param, Space};
 use crate::hand::indexmap_lite::OrderedMap;
+use crate::pipeline::run_id::{RunId, Trial};
 use crate::pipeline::spec::{Curriculum, SpecError, StageKind};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -308,12 +309,10 @@ impl Sweep {
         }
         // Ancestors in the base's file order.
         let mut anc = std::collections::BTreeSet::new();
-        let mut todo = crate::pipeline::runner::deps(st);
+        let mut todo: Vec<String> = st.deps().cloned().collect();
         while let Some(d) = todo.pop() {
             if anc.insert(d.clone()) {
-                todo.extend(crate::pipeline::runner::deps(
-                    base.stage(&d).expect("known"),
-                ));
+                todo.extend(base.stage(&d).expect("known").deps().cloned());
             }
         }
         let ancestors: Vec<String> = base
@@ -541,9 +540,10 @@ impl Sweep {
             return Ok(None);
         }
         let mut c = self.cut_and_parse(self.base_value.clone(), seed, false)?;
-        c.seed_dir = seed
-            .filter(|_| !self.seeds.is_empty())
-            .map(|s| format!("seed-{s}"));
+        c.run = RunId {
+            seed: self.run_seed(seed),
+            trial: None,
+        };
         Ok(Some(c))
     }
 
@@ -578,13 +578,19 @@ impl Sweep {
         Ok(c)
     }
 
-    /// Trial `k`'s folder below `<checkpoints>/<curriculum>/`, for one seed.
-    pub fn trial_dir_name(&self, k: usize, seed: Option<u64>) -> String {
-        let base = format!("sweeps/{}/trial-{k}", self.name);
-        match seed.filter(|_| !self.seeds.is_empty()) {
-            Some(s) => format!("{base}/seed-{s}"),
-            None => base,
-        }
+    /// The seed dimension of a run: the seed, when the sweep runs several.
+    fn run_seed(&self, seed: Option<u64>) -> Option<u64> {
+        seed.filter(|_| !self.seeds.is_empty())
+    }
+
+    /// The sampler this sweep's file asks for.
+    pub fn sampler(&self) -> Box<dyn super::sampler::Sampler> {
+        sampler_for(self.method, &self.space, self.seed, self.initial)
+    }
+
+    /// The registry of the trials' jobs: `<sweep folder>/jobs/`.
+    pub fn jobs_dir(&self, root: &Path) -> PathBuf {
+        self.dir(root).join("jobs")
     }
 
     /// Trial `k`'s curriculum for one seed: the tuned stage with the trial's values,
@@ -596,7 +602,13 @@ impl Sweep {
         seed: Option<u64>,
     ) -> Result<Curriculum, SpecError> {
         let mut c = self.derive(values, seed)?;
-        c.seed_dir = Some(self.trial_dir_name(k, seed));
+        c.run = RunId {
+            seed: self.run_seed(seed),
+            trial: Some(Trial {
+                sweep: self.name.clone(),
+                index: k,
+            }),
+        };
         Ok(c)
     }
 
@@ -650,4 +662,22 @@ fn inner(e: &SpecError) -> String {
     let mut e = e.clone();
     e.line = None;
     e.to_string()
+}
+
+/// A sampler of `method` over `space`, seeded (bayes: `initial` random trials first).
+pub fn sampler_for(
+    method: Method,
+    space: &Space,
+    seed: u64,
+    initial: usize,
+) -> Box<dyn super::sampler::Sampler> {
+    match method {
+        Method::Grid => Box::new(super::sampler::GridSampler::new(space.clone())),
+        Method::Random => Box::new(super::sampler::RandomSampler::new(space.dims(), seed)),
+        Method::Bayes => Box::new(super::bayes::BayesSampler::new(
+            space.clone(),
+            seed,
+            initial,
+        )),
+    }
 }

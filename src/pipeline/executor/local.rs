@@ -173,6 +173,19 @@ impl Executor for Processes {
     fn detached(&self) -> bool {
         false
     }
+
+    /// Until a child ends, at most `d`.
+    fn idle(&mut self, d: std::time::Duration) {
+        let t0 = std::time::Instant::now();
+        let ended = |p: &Processes| p.tasks.iter().filter(|t| !t.state.live()).count();
+        let before = ended(self);
+        while t0.elapsed() < d {
+            if self.step().is_err() || ended(self) != before {
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+    }
 }
 
 impl Drop for Processes {

@@ -5,7 +5,7 @@
 //! every group); how the others ended from `scontrol show job`, and from `sacct` once a
 //! job has left the controller's memory.
 use super::{Dep, Executor, Group, Submitted, TaskState};
-use crate::commands::bad_input;
+use crate::error::bad_input;
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -421,6 +421,7 @@ mod tests {
             stage: "b".into(),
             name: "x/b".into(),
             indices: vec![0, 2],
+            runs: vec![],
             argv: vec![],
             cpus: 3,
             log_dir: PathBuf::from("/ck/x/jobs"),
