@@ -152,7 +152,7 @@ pub fn bench_e2e(
         let mut totals = [(0u64, 0u64, 0f64); 2];
         for block in 0..blocks {
             let reference = block % 2 == 1;
-            crate::nn::gemm::use_reference_kernel(reference);
+            crate::nn::kernel::use_reference_kernel(reference);
             let before = agent.counters();
             let stop = AtomicBool::new(false);
             let t0 = Instant::now();
@@ -171,7 +171,7 @@ pub fn bench_e2e(
                 )?;
                 Ok(())
             });
-            crate::nn::gemm::use_reference_kernel(false);
+            crate::nn::kernel::use_reference_kernel(false);
             r?;
             let (after, t) = (agent.counters(), &mut totals[reference as usize]);
             t.0 += after.steps - before.steps;

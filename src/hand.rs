@@ -90,7 +90,7 @@ pub struct ScriptedCheck {
     #[serde(default)]
     pub descend_steps: usize,
     #[serde(default)]
-    pub task: crate::env::Task,
+    pub task: crate::env::task::Task,
 }
 
 /// A loaded, validated hand.

@@ -116,57 +116,14 @@ fn obs_options(layout: &Layout) -> ObsOptions {
 
 /// Apply `plan` to `ck` (which is not modified). Returns the new checkpoint.
 pub fn apply(ck: &Checkpoint, hand: &Hand, plan: &Plan) -> Result<Checkpoint, SurgeryError> {
-    if ck.meta.hand != hand.name() {
-        return Err(SurgeryError::OtherHand {
-            found: ck.meta.hand.clone(),
-            wanted: hand.name().to_string(),
-        });
-    }
-    let opts = obs_options(&ck.meta.layout);
-    let ops = ck.meta.layout.ops;
-    let mut fingers = hand.resolve_fingers(&ck.meta.fingers)?;
-    let expected = hand.layout(&fingers, &opts, ops)?;
-    if expected != ck.meta.layout {
-        let detail = Expected(&expected).diff(&ck.meta.layout);
-        return Err(SurgeryError::LayoutMismatch {
-            fingers: fingers.join(", "),
-            detail,
-        });
-    }
+    let mut fingers = checked_fingers(ck, hand)?;
     // Validate the whole plan first (the same check the pipeline runs before anything).
     plan_fingers(hand, &fingers, &plan.add, &plan.remove)?;
     let mut out = ck.clone();
     // Removals first (so a swap `remove ring, add middle` works), then additions in hand
     // order so a finger may take its neighbour from one added in the same plan.
     for name in &plan.remove {
-        let f = hand.finger(name)?.0.to_string();
-        fingers.retain(|x| *x != f);
-        let new_layout = hand.layout(&fingers, &opts, ops)?;
-        let old = out.meta.layout.clone();
-        let src_in: Vec<Source> = new_layout
-            .inputs
-            .iter()
-            .map(|n| Source::Old(old.input_index(n).expect("subset")))
-            .collect();
-        let src_out: Vec<Source> = new_layout
-            .outputs
-            .iter()
-            .map(|n| Source::Old(old.output_index(n).expect("subset")))
-            .collect();
-        remap(&mut out, &src_in, &src_out, &[]);
-        out.meta.layout = new_layout;
-        out.meta.fingers = fingers.clone();
-        out.meta.lineage.push(LineageEntry {
-            op: "remove".into(),
-            finger: Some(f),
-            neighbour: None,
-            map: BTreeMap::new(),
-            init: None,
-            layer: None,
-            size: None,
-            parent_hash: plan.parent_hash.clone(),
-            by: Some(plan.by.clone()),
-        });
+        remove_finger(&mut out, hand, plan, &mut fingers, name)?;
     }
     let adds: Vec<String> = plan
         .add
@@ -174,78 +131,7 @@ pub fn apply(ck: &Checkpoint, hand: &Hand, plan: &Plan) -> Result<Checkpoint, Su
         .map(|n| hand.finger(n).map(|(f, _)| f.to_string()))
         .collect::<Result<_, _>>()?;
     for f in hand.resolve_fingers(&adds)? {
-        let (neighbour, map) = hand.graft_map(&f)?;
-        let mut new_fingers = fingers.clone();
-        new_fingers.push(f.clone());
-        let new_fingers = hand.resolve_fingers(&new_fingers)?;
-        let new_layout = hand.layout(&new_fingers, &opts, ops)?;
-        let old = out.meta.layout.clone();
-        let in_scale: f32 = match plan.init {
-            Init::Copy => 1.0,
-            Init::Zero => 0.0,
-            Init::Split => 0.5,
-        };
-        // Split halves the neighbour's own columns too.
-        let mut halve = Vec::new();
-        let src_in: Vec<Source> = new_layout
-            .inputs
-            .iter()
-            .map(|n| match old.input_index(n) {
-                Some(i) => Source::Old(i),
-                None => {
-                    let from = map.get(n).and_then(|m| old.input_index(m));
-                    if let (Some(i), Init::Split) = (from, plan.init) {
-                        halve.push(i);
-                    }
-                    Source::New {
-                        from,
-                        scale: in_scale,
-                    }
-                }
-            })
-            .collect();
-        let src_out: Vec<Source> = new_layout
-            .outputs
-            .iter()
-            .map(|n| match old.output_index(n) {
-                Some(i) => Source::Old(i),
-                None => Source::New {
-                    from: map.get(n).and_then(|m| old.output_index(m)),
-                    scale: 1.0,
-                },
-            })
-            .collect();
-        let halve_new: Vec<usize> = src_in
-            .iter()
-            .enumerate()
-            .filter_map(|(j, s)| match s {
-                Source::Old(i) if halve.contains(i) => Some(j),
-                _ => None,
-            })
-            .collect();
-        remap(&mut out, &src_in, &src_out, &halve_new);
-        let used: BTreeMap<String, String> = map
-            .iter()
-            .filter(|(n, m)| {
-                (new_layout.input_index(n).is_some() && old.input_index(m).is_some())
-                    || (new_layout.output_index(n).is_some() && old.output_index(m).is_some())
-            })
-            .map(|(a, b)| (a.clone(), b.clone()))
-            .collect();
-        out.meta.layout = new_layout;
-        out.meta.fingers = new_fingers.clone();
-        out.meta.lineage.push(LineageEntry {
-            op: "add".into(),
-            finger: Some(f.clone()),
-            neighbour: Some(neighbour),
-            map: used,
-            init: Some(plan.init.name().into()),
-            layer: None,
-            size: None,
-            parent_hash: plan.parent_hash.clone(),
-            by: Some(plan.by.clone()),
-        });
-        fingers = new_fingers;
+        add_finger(&mut out, hand, plan, &mut fingers, &f)?;
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(plan.seed);
     for &(layer, size) in &plan.widen {
@@ -269,6 +155,153 @@ pub fn apply(ck: &Checkpoint, hand: &Hand, plan: &Plan) -> Result<Checkpoint, Su
     out.validate("<grafted>")
         .expect("surgery keeps the checkpoint consistent");
     Ok(out)
+}
+
+/// The checkpoint's fingers, once its hand and layout are the ones `hand` gives them.
+fn checked_fingers(ck: &Checkpoint, hand: &Hand) -> Result<Vec<String>, SurgeryError> {
+    if ck.meta.hand != hand.name() {
+        return Err(SurgeryError::OtherHand {
+            found: ck.meta.hand.clone(),
+            wanted: hand.name().to_string(),
+        });
+    }
+    let opts = obs_options(&ck.meta.layout);
+    let ops = ck.meta.layout.ops;
+    let fingers = hand.resolve_fingers(&ck.meta.fingers)?;
+    let expected = hand.layout(&fingers, &opts, ops)?;
+    if expected != ck.meta.layout {
+        let detail = Expected(&expected).diff(&ck.meta.layout);
+        return Err(SurgeryError::LayoutMismatch {
+            fingers: fingers.join(", "),
+            detail,
+        });
+    }
+    Ok(fingers)
+}
+
+/// Drop a finger's input columns and output rows.
+fn remove_finger(
+    out: &mut Checkpoint,
+    hand: &Hand,
+    plan: &Plan,
+    fingers: &mut Vec<String>,
+    name: &str,
+) -> Result<(), SurgeryError> {
+    let (opts, ops) = (obs_options(&out.meta.layout), out.meta.layout.ops);
+    let f = hand.finger(name)?.0.to_string();
+    fingers.retain(|x| *x != f);
+    let new_layout = hand.layout(&fingers, &opts, ops)?;
+    let old = out.meta.layout.clone();
+    let src_in: Vec<Source> = new_layout
+        .inputs
+        .iter()
+        .map(|n| Source::Old(old.input_index(n).expect("subset")))
+        .collect();
+    let src_out: Vec<Source> = new_layout
+        .outputs
+        .iter()
+        .map(|n| Source::Old(old.output_index(n).expect("subset")))
+        .collect();
+    remap(out, &src_in, &src_out, &[]);
+    out.meta.layout = new_layout;
+    out.meta.fingers = fingers.clone();
+    out.meta.lineage.push(LineageEntry {
+        op: "remove".into(),
+        finger: Some(f),
+        neighbour: None,
+        map: BTreeMap::new(),
+        init: None,
+        layer: None,
+        size: None,
+        parent_hash: plan.parent_hash.clone(),
+        by: Some(plan.by.clone()),
+    });
+    Ok(())
+}
+
+/// Add finger `f`: new input columns and output rows from its graft neighbour's, as
+/// `plan.init` says.
+fn add_finger(
+    out: &mut Checkpoint,
+    hand: &Hand,
+    plan: &Plan,
+    fingers: &mut Vec<String>,
+    f: &str,
+) -> Result<(), SurgeryError> {
+    let (opts, ops) = (obs_options(&out.meta.layout), out.meta.layout.ops);
+    let (neighbour, map) = hand.graft_map(f)?;
+    let mut new_fingers = fingers.clone();
+    new_fingers.push(f.to_string());
+    let new_fingers = hand.resolve_fingers(&new_fingers)?;
+    let new_layout = hand.layout(&new_fingers, &opts, ops)?;
+    let old = out.meta.layout.clone();
+    let in_scale: f32 = match plan.init {
+        Init::Copy => 1.0,
+        Init::Zero => 0.0,
+        Init::Split => 0.5,
+    };
+    // Split halves the neighbour's own columns too.
+    let mut halve = Vec::new();
+    let src_in: Vec<Source> = new_layout
+        .inputs
+        .iter()
+        .map(|n| match old.input_index(n) {
+            Some(i) => Source::Old(i),
+            None => {
+                let from = map.get(n).and_then(|m| old.input_index(m));
+                if let (Some(i), Init::Split) = (from, plan.init) {
+                    halve.push(i);
+                }
+                Source::New {
+                    from,
+                    scale: in_scale,
+                }
+            }
+        })
+        .collect();
+    let src_out: Vec<Source> = new_layout
+        .outputs
+        .iter()
+        .map(|n| match old.output_index(n) {
+            Some(i) => Source::Old(i),
+            None => Source::New {
+                from: map.get(n).and_then(|m| old.output_index(m)),
+                scale: 1.0,
+            },
+        })
+        .collect();
+    let halve_new: Vec<usize> = src_in
+        .iter()
+        .enumerate()
+        .filter_map(|(j, s)| match s {
+            Source::Old(i) if halve.contains(i) => Some(j),
+            _ => None,
+        })
+        .collect();
+    remap(out, &src_in, &src_out, &halve_new);
+    let used: BTreeMap<String, String> = map
+        .iter()
+        .filter(|(n, m)| {
+            (new_layout.input_index(n).is_some() && old.input_index(m).is_some())
+                || (new_layout.output_index(n).is_some() && old.output_index(m).is_some())
+        })
+        .map(|(a, b)| (a.clone(), b.clone()))
+        .collect();
+    out.meta.layout = new_layout;
+    out.meta.fingers = new_fingers.clone();
+    out.meta.lineage.push(LineageEntry {
+        op: "add".into(),
+        finger: Some(f.to_string()),
+        neighbour: Some(neighbour),
+        map: used,
+        init: Some(plan.init.name().into()),
+        layer: None,
+        size: None,
+        parent_hash: plan.parent_hash.clone(),
+        by: Some(plan.by.clone()),
+    });
+    *fingers = new_fingers;
+    Ok(())
 }
 
 struct Expected<'a>(&'a Layout);

@@ -527,16 +527,10 @@ fn shaking_moves_the_arm_sideways_once_the_object_is_high_enough() {
             }),
             ..Task::default()
         };
-        let mut e = curriculum::pipeline::runner::build_envs(
-            &hand,
-            &fingers(&["thumb", "index"]),
-            &task,
-            1,
-            3,
-            0,
-        )
-        .unwrap()
-        .remove(0);
+        let mut e =
+            curriculum::env::build_envs(&hand, &fingers(&["thumb", "index"]), &task, 1, 3, 0)
+                .unwrap()
+                .remove(0);
         let mut obs = vec![0.0; e.layout().n_inputs()];
         e.reset(&mut obs).unwrap();
         let mut max_dx: f64 = 0.0;

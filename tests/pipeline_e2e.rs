@@ -271,24 +271,45 @@ stages:
 fn a_second_concurrent_run_of_the_same_curriculum_is_refused() {
     let (_dir, file, ck) = tiny_dir();
     std::fs::create_dir_all(ck.join("tiny")).unwrap();
-    // A live process holds the run lock (this test's own pid).
-    std::fs::write(
-        ck.join("tiny/.run.pid"),
-        format!("{}\n", std::process::id()),
-    )
-    .unwrap();
+    // Another process holds the folder's lock (flock(1) takes the same flock(2) lock a
+    // run takes).
+    let guard = ck.join("tiny/.run.pid");
+    std::fs::write(&guard, "4242\n").unwrap();
+    let mut holder = std::process::Command::new("flock")
+        .arg("--no-fork")
+        .arg(&guard)
+        .args(["sleep", "120"])
+        .spawn()
+        .expect("flock(1) from util-linux");
+    let held = || {
+        !std::process::Command::new("flock")
+            .args(["-n", "-s"])
+            .arg(&guard)
+            .arg("true")
+            .status()
+            .unwrap()
+            .success()
+    };
+    let t0 = std::time::Instant::now();
+    while !held() {
+        assert!(t0.elapsed().as_secs() < 30, "flock never took the lock");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
     let (code, out) = run(&file, &ck, &["--only", "one_claw"]);
     assert_eq!(code, 2, "{out}");
-    assert!(out.contains("another `curriculum run`"), "{out}");
+    assert!(
+        out.contains("another `curriculum run`") && out.contains("4242"),
+        "{out}"
+    );
     assert!(!ck.join("tiny/one_claw").exists(), "nothing trained");
-    // A lock left by a process that no longer exists is taken over.
-    std::fs::write(ck.join("tiny/.run.pid"), "999999999\n").unwrap();
+    holder.kill().unwrap();
+    holder.wait().unwrap();
+    // A pid file that names a live process but holds no lock (left by a killed run, or
+    // forged) keeps no run out.
+    std::fs::write(&guard, format!("{}\n", std::process::id())).unwrap();
     let (code, out) = run(&file, &ck, &["--only", "one_claw"]);
     assert_eq!(code, 0, "{out}");
-    assert!(
-        !ck.join("tiny/.run.pid").exists(),
-        "the lock is released at the end"
-    );
+    assert!(!guard.exists(), "the lock is released at the end");
 }
 
 #[test]

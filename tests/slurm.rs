@@ -5,7 +5,7 @@
 mod common;
 use common::run_deadline;
 use curriculum::checkpoint::{file_hash, Checkpoint};
-use curriculum::pipeline::executor::Registry;
+use curriculum::pipeline::executor::jobs::Registry;
 use curriculum::pipeline::lock::{Lock, Outcome};
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -3,7 +3,7 @@
 //! file's validation (exit 2 at file:line), and a tiny end-to-end sweep on the gripper
 //! with shared ancestors, a rerun that trains nothing, and a resume after SIGINT.
 mod common;
-use curriculum::sweep::sampler::{self, History, Method};
+use curriculum::sweep::sampler::{History, Method};
 use curriculum::sweep::space::{Dist, Param, Space};
 use serde_yaml::Value;
 use std::path::Path;
@@ -329,6 +329,7 @@ fn bayes_batches_see_a_fixed_history_whichever_trial_ends_first() {
                 how: String::new(),
             })
             .collect(),
+        ..Default::default()
     };
     // Trial 1 ended without an objective; trial 3 has ended too, or not.
     let ended = |upto3: bool| {
@@ -536,6 +537,7 @@ fn recorded_proposals_read_back_bit_for_bit() {
     let p = Proposals {
         hash: "h".into(),
         trials,
+        ..Default::default()
     };
     let back: Proposals = serde_json::from_str(&serde_json::to_string_pretty(&p).unwrap()).unwrap();
     assert_eq!(back, p);

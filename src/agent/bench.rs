@@ -50,11 +50,11 @@ pub fn matmul_gflops(m: usize, k: usize, n: usize, iters: usize) -> f64 {
     2.0 * (m * k * n * iters) as f64 / t.elapsed().as_secs_f64() / 1e9
 }
 
-/// Throughput of the network's own matmul (`nn::gemm`, the fixed-order kernel) for
+/// Throughput of the network's own matmul (`nn::kernel`, the fixed-order kernel) for
 /// `[m, k] x [k, n]` with the operands as the network passes them: `"fwd"` H·W,
 /// `"dw"` Hᵀ·dZ (H is `[k, m]`), `"dh"` dZ·Wᵀ (W is `[n, k]`); GFLOP/s.
 pub fn kernel_gflops(m: usize, k: usize, n: usize, form: &str, iters: usize) -> f64 {
-    use crate::nn::gemm::{matmul_into, View};
+    use crate::nn::kernel::{matmul_into, View};
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     let a: Vec<f32> = (0..m * k).map(|_| rng.gen_range(-1.0..1.0)).collect();
     let b: Vec<f32> = (0..k * n).map(|_| rng.gen_range(-1.0..1.0)).collect();
@@ -80,7 +80,7 @@ type Shape = (usize, usize, usize);
 /// (forward, dW, dH), where the fixed kernel's bits differ from the reference's
 /// (gemm 0.15): `(differing, total)`.
 pub fn bits_vs_reference(shapes: &[Shape]) -> (usize, usize) {
-    use crate::nn::gemm::{matmul, reference_matmul, View};
+    use crate::nn::kernel::{matmul, reference_matmul, View};
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let (mut differ, mut total) = (0, 0);
     for &(m, k, n) in shapes {
@@ -110,6 +110,22 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
     lines.push(format!(
         "agent bench: net 15-1024-1024-21, batch 64, prioritized replay cap 300000; matmul threads (rayon) = {threads}"
     ));
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let (mut agent, layout) = e8_agent(&mut rng);
+    // Interleaved blocks, fixed kernel then the reference (gemm 0.15), so both see the
+    // same machine load; the median block of each.
+    let rounds = 8;
+    lines.extend(update_lines(&mut agent, opts.updates, rounds));
+    lines.push(kernel_line());
+    lines.push(bits_line());
+    lines.extend(act_lines(&mut agent, &layout, &opts, rounds, &mut rng));
+    lines.extend(e1_act_lines(&opts, &mut rng));
+    lines.push(tree_line(&opts, &mut rng));
+    lines
+}
+
+/// The E8 agent (15-1024-1024-21) with 20,000 random transitions and 5 updates done.
+fn e8_agent(rng: &mut ChaCha8Rng) -> (Agent, Layout) {
     let layout = e8_layout();
     let mut cfg = AgentConfig {
         hidden: vec![1024, 1024],
@@ -117,7 +133,6 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
     };
     cfg.learning_starts = 0;
     let mut agent = Agent::new(cfg, layout.clone(), 1).expect("bench agent");
-    let mut rng = ChaCha8Rng::seed_from_u64(2);
     let n_in = layout.n_inputs();
     let mut o = vec![0f32; n_in];
     let mut o2 = vec![0f32; n_in];
@@ -136,10 +151,13 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
     for _ in 0..5 {
         agent.learn(0.5);
     }
-    // Interleaved blocks, fixed kernel then the reference (gemm 0.15), so both see the
-    // same machine load; the median block of each.
-    let rounds = 8;
-    let block = opts.updates.div_ceil(rounds).max(1);
+    (agent, layout)
+}
+
+/// The DDQN update's throughput with both kernels, and the dfdx matmul's for scale.
+fn update_lines(agent: &mut Agent, updates: usize, rounds: usize) -> Vec<String> {
+    let mut lines = Vec::new();
+    let block = updates.div_ceil(rounds).max(1);
     let [ups, ups_ref] = interleaved(rounds, || {
         let t = Instant::now();
         for _ in 0..block {
@@ -170,6 +188,11 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
         "dfdx matmul: [64,1024]x[1024,1024] {peak_64:.1} GFLOP/s, [128,1024]x[1024,1024] {peak_128:.1}, [1024,1024]x[1024,1024] {peak_big:.1} GFLOP/s; the update runs at {:.0}% of the 1024^3 rate",
         100.0 * gflops / peak_big
     ));
+    lines
+}
+
+/// The network's own matmul at the shapes it takes, against the reference kernel.
+fn kernel_line() -> String {
     let shapes = [
         (1, 1024, 1024, "fwd"),
         (8, 1024, 1024, "fwd"),
@@ -186,11 +209,16 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
             format!("{form} [{m},{k}]x[{k},{n}] {ours:.1} (ref {theirs:.1})")
         })
         .collect();
-    lines.push(format!(
-        "network matmul (nn::gemm, {} kernel; ref = gemm 0.15, interleaved), GFLOP/s: {}",
-        crate::nn::fixed::Kernel::detect().name(),
+    format!(
+        "network matmul (nn::kernel, {} kernel; ref = gemm 0.15, interleaved), GFLOP/s: {}",
+        crate::nn::kernel::fixed::Kernel::detect().name(),
         figs.join(", ")
-    ));
+    )
+}
+
+/// How many elements of the shipped nets' products differ in their bits from the
+/// reference kernel's.
+fn bits_line() -> String {
     // The products of the 256-256 nets (E8-E15: 15 or 21 inputs, 21 or 30 outputs,
     // batch 64 or 128, s and s' in one pass, acting for 2 envs), of the 1024-1024 net,
     // and of single rows.
@@ -222,10 +250,22 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
             format!("{name}: {d} of {t} differ")
         })
         .collect();
-    lines.push(format!(
+    format!(
         "fixed kernel vs reference, elements whose bits differ: {}",
         bits.join("; ")
-    ));
+    )
+}
+
+/// Acting for 1, 8 and 32 states on the E8 net, with both kernels.
+fn act_lines(
+    agent: &mut Agent,
+    layout: &Layout,
+    opts: &BenchOptions,
+    rounds: usize,
+    rng: &mut ChaCha8Rng,
+) -> Vec<String> {
+    let mut lines = Vec::new();
+    let n_in = layout.n_inputs();
     for k in [1usize, 8, 32] {
         let obs: Vec<f32> = (0..k * n_in).map(|_| rng.gen_range(-1.0..1.0)).collect();
         let eps = vec![vec![0.1; layout.n_actuators()]; k];
@@ -242,7 +282,12 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
             "act (batched forward + eps-greedy) for {k:>2} states: {us:.1} us (reference kernel {us_ref:.1} us)"
         ));
     }
-    // The E1 net (11-1024-512-9) for comparison.
+    lines
+}
+
+/// Acting on the E1 net (11-1024-512-9), for comparison.
+fn e1_act_lines(opts: &BenchOptions, rng: &mut ChaCha8Rng) -> Vec<String> {
+    let mut lines = Vec::new();
     let e1 = Layout::new(
         (0..11).map(|i| format!("in:{i}")).collect(),
         &["A_0".into(), "A_1".into(), "A_2".into()],
@@ -265,6 +310,11 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
             "act on the E1 net 11-1024-512-9 for {k:>2} states: {us:.1} us"
         ));
     }
+    lines
+}
+
+/// The sum tree's stratified sampling and priority updates.
+fn tree_line(opts: &BenchOptions, rng: &mut ChaCha8Rng) -> String {
     let cap = 300_000;
     let mut tree = SumTree::new(cap);
     for i in 0..cap {
@@ -273,17 +323,16 @@ pub fn bench_agent(opts: BenchOptions) -> Vec<String> {
     let mut idx = Vec::with_capacity(64);
     let t = Instant::now();
     for _ in 0..opts.tree_rounds {
-        tree.sample_stratified(64, &mut rng, &mut idx);
+        tree.sample_stratified(64, rng, &mut idx);
         for &i in &idx {
             tree.set(i, rng.gen_range(0.01..2.0));
         }
     }
     let ops = (opts.tree_rounds * 128) as f64 / t.elapsed().as_secs_f64();
-    lines.push(format!(
+    format!(
         "sum tree ({cap} leaves): {:.2} M ops/s (one op = one stratified sample or one priority update)",
         ops / 1e6
-    ));
-    lines
+    )
 }
 
 /// `measure` run `rounds` times with the fixed kernel and as often with the reference
@@ -292,11 +341,11 @@ fn interleaved(rounds: usize, mut measure: impl FnMut() -> f64) -> [f64; 2] {
     let mut per = [Vec::new(), Vec::new()];
     for _ in 0..rounds {
         for (j, reference) in [false, true].into_iter().enumerate() {
-            crate::nn::gemm::use_reference_kernel(reference);
+            crate::nn::kernel::use_reference_kernel(reference);
             per[j].push(measure());
         }
     }
-    crate::nn::gemm::use_reference_kernel(false);
+    crate::nn::kernel::use_reference_kernel(false);
     per.map(|mut v| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]

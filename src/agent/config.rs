@@ -409,6 +409,14 @@ impl AgentConfig {
     /// Same as [`validate`](Self::validate) with a custom key prefix (e.g.
     /// `stages.two_finger.agent`).
     pub fn validate_at(&self, p: &str, layout: &Layout) -> Result<(), ConfigError> {
+        self.check_network(p, layout)?;
+        self.check_replay(p, layout)?;
+        self.check_updates(p)?;
+        self.check_epsilon(p, layout)
+    }
+
+    /// The layout, hidden sizes and optimiser.
+    fn check_network(&self, p: &str, layout: &Layout) -> Result<(), ConfigError> {
         if layout.n_inputs() == 0 {
             return Err(err(p, "the layout has no inputs"));
         }
@@ -466,6 +474,11 @@ impl AgentConfig {
                 format!("must be > 0 (got {})", self.adam_eps),
             ));
         }
+        Ok(())
+    }
+
+    /// Discount, replay memory, batch and the memory they take.
+    fn check_replay(&self, p: &str, layout: &Layout) -> Result<(), ConfigError> {
         in_unit(&format!("{p}.gamma"), self.gamma)?;
         let r = &self.replay;
         if r.capacity == 0 {
@@ -497,6 +510,11 @@ impl AgentConfig {
                 format!("must be > 0 (got {})", r.eps),
             ));
         }
+        Ok(())
+    }
+
+    /// How often and how the networks learn: periods, targets, returns, clipping.
+    fn check_updates(&self, p: &str) -> Result<(), ConfigError> {
         if self.replay_period == 0 {
             return Err(err(format!("{p}.replay_period"), "must be >= 1 (got 0)"));
         }
@@ -538,6 +556,11 @@ impl AgentConfig {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// The exploration schedules, shared and per actuator.
+    fn check_epsilon(&self, p: &str, layout: &Layout) -> Result<(), ConfigError> {
         let e = &self.epsilon;
         check_schedule(
             &format!("{p}.epsilon"),

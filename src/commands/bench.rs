@@ -1,5 +1,5 @@
 //! `curriculum bench env | agent | e2e | all`: speed figures for docs/performance.md.
-use super::parse_choice;
+use super::args::parse_choice;
 use crate::cli::BenchArgs;
 use crate::console::Console;
 use crate::error::bad_input;

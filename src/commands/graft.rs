@@ -1,6 +1,6 @@
 //! `curriculum graft`: network surgery by hand (add or remove fingers, widen layers) into
 //! a new checkpoint; `curriculum export`: a weights-only copy.
-use super::same_file;
+use super::args::same_file;
 use crate::checkpoint::{file_hash, Checkpoint};
 use crate::cli::GraftArgs;
 use crate::console::Console;

@@ -1,7 +1,7 @@
 //! `curriculum job` and `curriculum sweep-trial`: one stage run, as a job of a
 //! distributed run executes it (a Slurm task, a child process of `--executor
 //! processes`), through the same scheduler and stage-run life as a local run.
-use super::{command_line, load_curriculum, seeds_flag};
+use super::args::{command_line, load_curriculum, seeds_flag};
 use crate::cli::{JobArgs, SweepTrialArgs};
 use crate::console::Console;
 use crate::error::{bad_input, code, exit};

@@ -1,11 +1,13 @@
 //! The command layer: one thin file per command, each parsing its flags, making one
 //! library call and mapping the result to an exit code. Nothing below imports it.
+mod args;
 mod bench;
 mod env;
 mod eval;
 mod graft;
 mod inspect;
 mod job;
+mod record;
 mod render;
 mod report;
 mod run;
@@ -15,8 +17,6 @@ mod sweep;
 
 use crate::cli::{Cli, Command, EnvCommand};
 use crate::console::Console;
-use crate::error::bad_input;
-use std::path::Path;
 
 pub fn run(cli: Cli) -> anyhow::Result<i32> {
     let out = Console::new();
@@ -74,48 +74,4 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         ),
         Command::Bench(a) => bench::bench(&a, &out),
     }
-}
-
-/// A `--seeds` flag (`1-5`, `1,4,9`), if given; a bad list is exit 2.
-fn seeds_flag(spec: Option<&str>) -> anyhow::Result<Option<Vec<u64>>> {
-    spec.map(crate::pipeline::spec::parse_seeds)
-        .transpose()
-        .map_err(bad_input)
-}
-
-/// A curriculum file, validated (exit 2 with file:line otherwise).
-fn load_curriculum(
-    file: &Path,
-    seed: Option<u64>,
-) -> anyhow::Result<crate::pipeline::spec::Curriculum> {
-    crate::pipeline::spec::load_with_seed(file, seed).map_err(bad_input)
-}
-
-/// A flag's value as one of a serde enum's snake_case names; the error names the flag,
-/// the value and the choices.
-fn parse_choice<T: serde::de::DeserializeOwned>(
-    flag: &str,
-    what: &str,
-    value: &str,
-    choices: &str,
-) -> anyhow::Result<T> {
-    serde_yaml::from_str(value.trim())
-        .map_err(|_| bad_input(format!("{flag}: unknown {what} `{value}` ({choices})")))
-}
-
-/// Both paths name the same existing file.
-fn same_file(x: &Path, y: &Path) -> bool {
-    match (x.canonicalize(), y.canonicalize()) {
-        (Ok(p), Ok(q)) => p == q,
-        _ => false,
-    }
-}
-
-/// The command line as given, quoted where needed: what a user runs again to resume.
-fn command_line() -> String {
-    std::env::args()
-        .skip(1)
-        .map(|x| if x.contains(' ') { format!("'{x}'") } else { x })
-        .collect::<Vec<_>>()
-        .join(" ")
 }

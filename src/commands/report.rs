@@ -1,7 +1,7 @@
 //! `curriculum report FILE` (every stage over its seeds: IQM and medians with CIs, band
 //! plots) and `curriculum compare A B` (two stages over seeds: probability of
 //! improvement with its CI, a verdict, overlaid curves).
-use super::{load_curriculum, seeds_flag};
+use super::args::{load_curriculum, seeds_flag};
 use crate::console::Console;
 use crate::error::bad_input;
 use crate::report::SeedResult;

@@ -1,5 +1,5 @@
 //! `curriculum run FILE`: bring every stage (of every seed) up to date, here or as jobs.
-use super::{command_line, load_curriculum, seeds_flag};
+use super::args::{command_line, load_curriculum, seeds_flag};
 use crate::cli::RunArgs;
 use crate::console::Console;
 use crate::error::bad_input;
@@ -64,7 +64,7 @@ pub fn run(a: &RunArgs, out: &Console) -> anyhow::Result<i32> {
             ))?;
             match kind {
                 ExecutorKind::Slurm => {
-                    Box::new(super::status::slurm(&a.slurm, &cur.executor.slurm)?)
+                    Box::new(super::args::slurm_executor(&a.slurm, &cur.executor.slurm)?)
                 }
                 _ => Box::new(Processes::new(slots)),
             }

@@ -1,5 +1,5 @@
 //! `curriculum validate FILE` and `curriculum dag FILE`.
-use super::load_curriculum;
+use super::args::load_curriculum;
 use crate::console::Console;
 use std::path::Path;
 

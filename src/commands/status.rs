@@ -1,10 +1,10 @@
 //! `curriculum status FILE`: where each stage run of a curriculum (or each trial of a
 //! sweep) is, from the lock files and, for Slurm jobs, Slurm itself.
-use super::{load_curriculum, seeds_flag};
+use super::args::{load_curriculum, seeds_flag};
 use crate::console::Console;
 use crate::error::bad_input;
 use crate::pipeline::executor::jobs::{self, StatusRow};
-use crate::pipeline::executor::slurm::{Slurm, SlurmOptions};
+use crate::pipeline::executor::slurm::Slurm;
 use crate::pipeline::executor::Executor;
 use std::path::Path;
 
@@ -74,22 +74,4 @@ fn table(rows: &[StatusRow]) -> String {
             .collect::<Vec<_>>()
             .join(", ")
     )
-}
-
-/// The Slurm executor with the flags, else the curriculum file's `executor.slurm`
-/// (exit 2 without `sbatch`).
-pub fn slurm(
-    a: &crate::cli::SlurmArgs,
-    f: &crate::pipeline::spec::SlurmSpec,
-) -> anyhow::Result<Slurm> {
-    if a.cpus_per_task == Some(0) {
-        return Err(bad_input("--cpus-per-task 0: give at least 1"));
-    }
-    Slurm::new(SlurmOptions {
-        partition: a.partition.clone().or(f.partition.clone()),
-        time: a.time.clone().or(f.time.clone()),
-        cpus_per_task: a.cpus_per_task.or(f.cpus_per_task),
-        mem: a.mem.clone().or(f.mem.clone()),
-        sbatch_args: f.sbatch_args.iter().chain(&a.sbatch_arg).cloned().collect(),
-    })
 }

@@ -1,6 +1,5 @@
 //! `curriculum sweep FILE`: a sweep's trials through the scheduler, here or as jobs;
 //! `--report` prints the trials' table.
-use super::status::slurm;
 use crate::cli::SweepArgs;
 use crate::console::Console;
 use crate::error::{bad_input, code, exit};
@@ -54,7 +53,10 @@ pub fn sweep(a: &SweepArgs, out: &Console) -> anyhow::Result<i32> {
             }
             Box::new(Threads::new(slots, out.clone()))
         }
-        ExecutorKind::Slurm => Box::new(slurm(&a.slurm, &sw.base.executor.slurm)?),
+        ExecutorKind::Slurm => Box::new(super::args::slurm_executor(
+            &a.slurm,
+            &sw.base.executor.slurm,
+        )?),
         ExecutorKind::Processes => Box::new(Processes::new(slots)),
     };
     let mut source = SweepSource::new(&sw, &a.checkpoints, slots, a.dry_run)?;

@@ -8,7 +8,7 @@ pub mod scripted;
 pub mod task;
 pub mod toy;
 
-pub use grasp::GraspEnv;
+pub use grasp::{build_envs, GraspEnv};
 pub use task::Task;
 
 /// What one env step produced.
@@ -68,25 +68,4 @@ pub trait Env: Send {
     fn variants_in_turn(&self) -> bool {
         false
     }
-}
-
-/// `n` grasp envs of one hand, fingers and task, sharing one loaded model; each seeded
-/// from `seed`, its index and the first episode, so a resumed run draws fresh episodes.
-pub fn build_envs(
-    hand: &crate::hand::Hand,
-    fingers: &[String],
-    task: &Task,
-    n: usize,
-    seed: u64,
-    first_episode: u64,
-) -> anyhow::Result<Vec<GraspEnv>> {
-    let model = std::sync::Arc::new(hand.load_model()?);
-    (0..n)
-        .map(|i| {
-            let env_seed = seed
-                ^ (0x9e37_79b9_7f4a_7c15u64.wrapping_mul(i as u64 + 1))
-                ^ first_episode.rotate_left(32);
-            GraspEnv::new(hand, model.clone(), fingers, task, env_seed).map_err(anyhow::Error::from)
-        })
-        .collect()
 }

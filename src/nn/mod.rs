@@ -3,10 +3,12 @@
 //! dfdx 0.13's `nn` layers only take compile-time sizes, so the network keeps one
 //! `Tensor<(usize, usize)>` weight and one `Tensor<(usize,)>` bias per layer, plus host
 //! copies of both that are kept equal to them. The forward and the hand-written backward
-//! run their matmuls through [`gemm`] on those copies (the kernel under dfdx's `matmul`,
-//! called the same way, so every product is bit-identical to dfdx's), with bias + ReLU
-//! in host loops; the backward is tested against dfdx's autodiff (`leaky_traced()`,
-//! `backward()`, `grads.get(&w)`: [`Mlp::loss_grads_autodiff`]).
+//! run their matmuls through [`kernel`] on those copies (a fixed-order kernel: every
+//! product has the same bits on every CPU and thread count, and the bits of gemm 0.15,
+//! the kernel under dfdx's `matmul`, on the shipped networks' shapes but where gemm
+//! splits the inner dimension), with bias + ReLU in host loops; the backward is tested
+//! against dfdx's autodiff (`leaky_traced()`, `backward()`, `grads.get(&w)`:
+//! [`Mlp::loss_grads_autodiff`]).
 //!
 //! Internally a layer's weight is stored transposed, `[in, out]`, so the forward is a plain
 //! `x · Wt` (no permuted view). Everything public — [`LayerParams`], named tensors, Adam
@@ -19,13 +21,11 @@ use rand::Rng;
 
 pub mod adam;
 // The `unsafe` outside src/mujoco/: the matmul kernel's raw pointers and SIMD intrinsics
-// (bounds checked in `gemm::matmul_into`).
+// (bounds checked in `kernel::matmul_into`).
 #[allow(unsafe_code)]
-pub mod fixed;
-#[allow(unsafe_code)]
-pub mod gemm;
+pub mod kernel;
 pub use adam::{Adam, AdamConfig, AdamState};
-use gemm::View;
+use kernel::View;
 
 /// A 2-D runtime-shaped tensor.
 pub type T2 = Tensor<(usize, usize), f32, Cpu>;
@@ -118,7 +118,7 @@ struct Layer {
     /// them into the tensors; the bias add runs on the host.
     wh: Vec<f32>,
     bh: Vec<f32>,
-    /// `wh` in the matmul kernel's panel layout ([`fixed::pack`]), repacked whenever
+    /// `wh` in the matmul kernel's panel layout ([`kernel::fixed::pack`]), repacked whenever
     /// `wh` changes: the forward reads the weights from here.
     wp: Vec<f32>,
 }
@@ -135,7 +135,7 @@ impl Layer {
                 wt.copy_from(wh);
                 b.copy_from(bh);
             },
-            || fixed::pack(wh, i, o, wp),
+            || kernel::fixed::pack(wh, i, o, wp),
         );
     }
 }
@@ -237,7 +237,7 @@ impl Mlp {
             let wt = dev.tensor_from_vec(wh.clone(), (p.inputs, p.outputs));
             let b = dev.tensor_from_vec(p.bias.clone(), (p.outputs,));
             let mut wp = Vec::new();
-            fixed::pack(&wh, p.inputs, p.outputs, &mut wp);
+            kernel::fixed::pack(&wh, p.inputs, p.outputs, &mut wp);
             layers.push(Layer {
                 wt,
                 b,
@@ -312,7 +312,7 @@ impl Mlp {
         self.forward_host(x.to_vec(), batch, |_, _| {})
     }
 
-    /// Forward on host buffers: per layer one matmul ([`gemm`]), then bias + ReLU in a host
+    /// Forward on host buffers: per layer one matmul ([`kernel`]), then bias + ReLU in a host
     /// loop (cheaper than dfdx's broadcast add on runtime shapes). `save(i, h)` sees the
     /// input of layer `i`.
     fn forward_host(
@@ -326,7 +326,7 @@ impl Mlp {
         for (i, l) in self.layers.iter().enumerate() {
             save(i, &h);
             let (li, lo) = (l.wt.shape().0, l.b.shape().0);
-            let mut z = gemm::matmul_weights(View::new(&h, rows, li), &l.wh, &l.wp, lo);
+            let mut z = kernel::matmul_weights(View::new(&h, rows, li), &l.wh, &l.wp, lo);
             bias_act(&mut z, &l.bh, i + 1 < n);
             h = z;
         }
@@ -346,7 +346,7 @@ impl Mlp {
     /// s') pushed through the same forward pass — one 2B-row matmul is faster than two
     /// B-row ones — without contributing to the gradient. `dloss_dq(q, q_extra)`.
     ///
-    /// The backward pass is written by hand ([`gemm`] matmuls, host loops for the bias sum and
+    /// The backward pass is written by hand ([`kernel`] matmuls, host loops for the bias sum and
     /// the ReLU mask) so it uses only the `batch` rows and skips dL/dx; it is checked
     /// against finite differences and against dfdx's autodiff in the tests.
     ///
@@ -396,8 +396,8 @@ impl Mlp {
             let (vh, vdz) = (View::new(&hv, batch, li), View::new(&dz, batch, o));
             // dWt and dH are independent: run them concurrently (each matmul also uses
             // rayon's pool; two at once keep both cores busier than one 64-row matmul).
-            let dwt_job = || gemm::matmul(vh.t(), vdz);
-            let dh_job = || (i > 0).then(|| gemm::matmul(vdz, View::new(&l.wh, li, o).t()));
+            let dwt_job = || kernel::matmul(vh.t(), vdz);
+            let dh_job = || (i > 0).then(|| kernel::matmul(vdz, View::new(&l.wh, li, o).t()));
             let (dh, dwt) = join(batch * li * o >= PARALLEL_MACS, dh_job, dwt_job);
             layers[i] = (dwt, db);
             if let Some(mut d) = dh {

@@ -7,6 +7,7 @@ pub mod executor;
 pub mod interrupt;
 pub mod lock;
 pub mod nets;
+pub mod outcome;
 pub mod paths;
 pub mod plan;
 pub mod run_id;

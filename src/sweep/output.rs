@@ -98,13 +98,7 @@ pub fn best<'a>(sw: &Sweep, results: &'a [TrialResult]) -> Option<&'a TrialResul
 
 /// `agent.lr=0.0003 agent.epsilon.over_episodes=250`
 pub fn show_params(sw: &Sweep, values: &[serde_yaml::Value]) -> String {
-    sw.space
-        .params
-        .iter()
-        .zip(values)
-        .map(|(p, v)| format!("{}={}", p.path, show_value(v)))
-        .collect::<Vec<_>>()
-        .join(" ")
+    sw.space.show(values)
 }
 
 pub fn show_objective(sw: &Sweep, v: Option<f64>) -> String {

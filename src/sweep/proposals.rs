@@ -1,7 +1,6 @@
 //! A sweep's proposals: where each trial goes, recorded in `proposals.json` before the
 //! trial starts, so a resumed sweep replays the same points instead of asking the
 //! sampler again.
-use super::output;
 use super::sampler::{self, History, Sampler};
 use super::spec::Sweep;
 use serde::{Deserialize, Serialize};
@@ -26,11 +25,7 @@ impl Proposal {
         } else {
             format!("  ({})", self.how)
         };
-        format!(
-            "trial-{}: {}{how}",
-            self.trial,
-            output::show_params(sw, &self.values)
-        )
+        format!("trial-{}: {}{how}", self.trial, sw.space.show(&self.values))
     }
 }
 
@@ -196,10 +191,7 @@ pub fn list_trials(sw: &Sweep, props: &Proposals) -> anyhow::Result<String> {
             sw.trial_curriculum(k, &p.values, seed)
                 .map_err(crate::error::bad_input)?;
         }
-        text.push_str(&format!(
-            "  trial-{k:<4} {}\n",
-            output::show_params(sw, &p.values)
-        ));
+        text.push_str(&format!("  trial-{k:<4} {}\n", sw.space.show(&p.values)));
     }
     Ok(text)
 }

@@ -257,6 +257,12 @@ impl Source for SweepSource<'_> {
                 ))?;
             }
             if self.dry_run {
+                // The trials are listed after the ancestors' plan (which the scheduler
+                // prints as it plans what this returns), or now if there is none.
+                if out.is_empty() {
+                    self.exhausted = true;
+                    console.text(proposals::list_trials(sw, &self.props)?)?;
+                }
                 return Ok(out);
             }
             // Every recorded trial (those up to date are planned as such), then what

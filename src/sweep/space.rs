@@ -191,6 +191,16 @@ pub struct Space {
 }
 
 impl Space {
+    /// Values of the parameters as `agent.lr=0.0003 agent.epsilon.over_episodes=250`.
+    pub fn show(&self, values: &[serde_yaml::Value]) -> String {
+        self.params
+            .iter()
+            .zip(values)
+            .map(|(p, v)| format!("{}={}", p.path, show_value(v)))
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
+
     pub fn dims(&self) -> usize {
         self.params.len()
     }

@@ -229,28 +229,7 @@ impl Sweep {
     /// parameter (each end or listed value tried in a derived curriculum), the budget
     /// and the objective. Nothing is written.
     pub fn load(path: &Path) -> Result<Sweep, SpecError> {
-        let file = path.display().to_string();
-        let fail = |line: Option<usize>, key: Option<&str>, message: String| SpecError {
-            file: file.clone(),
-            line: line.map(|l| l.to_string()),
-            stage: None,
-            key: key.map(String::from),
-            message,
-        };
-        let len = std::fs::metadata(path)
-            .map_err(|e| fail(None, None, format!("cannot read: {e}")))?
-            .len();
-        if len > crate::pipeline::spec::MAX_FILE_BYTES {
-            return Err(fail(
-                None,
-                None,
-                format!("{len} bytes is too large for a sweep file"),
-            ));
-        }
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| fail(None, None, format!("cannot read: {e}")))?;
-        let f: SweepFile = serde_yaml::from_str(&text).map_err(|e| yaml_error(&file, &e))?;
-        let top = |key: &str| find_line(&text, None, key);
+        let (r, f) = Reader::read(path)?;
         let name = match &f.name {
             Some(n) => n.clone(),
             None => path
@@ -259,177 +238,19 @@ impl Sweep {
                 .unwrap_or_default(),
         };
         crate::pipeline::spec::check_stage_name(&name).map_err(|why| {
-            fail(
-                top("name"),
+            r.fail(
+                r.top("name"),
                 Some("name"),
                 why.replace("stage name", "sweep name"),
             )
         })?;
-        // The base: as given, else relative to the sweep file's folder.
-        let base_path = if f.base.exists() {
-            f.base.clone()
-        } else {
-            match path.parent().map(|p| p.join(&f.base)) {
-                Some(p) if p.exists() => p,
-                _ => {
-                    return Err(fail(
-                        top("base"),
-                        Some("base"),
-                        format!("no curriculum file {}", f.base.display()),
-                    ))
-                }
-            }
-        };
-        let base = crate::pipeline::spec::load(&base_path)?;
-        let base_text = std::fs::read_to_string(&base_path)
-            .map_err(|e| fail(top("base"), Some("base"), e.to_string()))?;
-        let base_value: serde_yaml::Value =
-            serde_yaml::from_str(&base_text).map_err(|e| yaml_error(&file, &e))?;
-        let Some(st) = base.stage(&f.stage) else {
-            return Err(fail(
-                top("stage"),
-                Some("stage"),
-                format!(
-                    "{} has no stage `{}` (stages: {})",
-                    base_path.display(),
-                    f.stage,
-                    base.stage_names()
-                ),
-            ));
-        };
-        if matches!(st.kind, StageKind::Graft(_)) {
-            return Err(fail(
-                top("stage"),
-                Some("stage"),
-                format!(
-                    "`{}` is a graft stage: there is nothing to train or tune",
-                    f.stage
-                ),
-            ));
-        }
-        // Ancestors in the base's file order.
-        let mut anc = std::collections::BTreeSet::new();
-        let mut todo: Vec<String> = st.deps().cloned().collect();
-        while let Some(d) = todo.pop() {
-            if anc.insert(d.clone()) {
-                todo.extend(base.stage(&d).expect("known").deps().cloned());
-            }
-        }
-        let ancestors: Vec<String> = base
-            .stages
-            .iter()
-            .filter(|s| anc.contains(&s.name))
-            .map(|s| s.name.clone())
-            .collect();
-        let seeds = f.seeds.clone().unwrap_or_else(|| base.seeds.clone());
-        if f.seeds.is_some() {
-            let mut s = seeds.clone();
-            s.sort();
-            s.dedup();
-            if seeds.is_empty() || seeds.len() > MAX_SEEDS || s.len() != seeds.len() {
-                return Err(fail(
-                    top("seeds"),
-                    Some("seeds"),
-                    format!("give 1 to {MAX_SEEDS} different seeds per trial"),
-                ));
-            }
-        }
-        let mut params = Vec::new();
-        for (p, d) in f.space.iter() {
-            let line = find_line(&text, Some("space"), p);
-            check_path(p).map_err(|m| fail(line, Some(p), m))?;
-            let d = Dist::from_value(d).map_err(|m| fail(line, Some(p), m))?;
-            d.check().map_err(|m| fail(line, Some(p), m))?;
-            params.push(Param {
-                path: p.clone(),
-                dist: d,
-            });
-        }
-        if params.is_empty() {
-            return Err(fail(
-                top("space"),
-                Some("space"),
-                "no parameters to search".into(),
-            ));
-        }
-        let mut fixed = Vec::new();
-        for (p, v) in f.fixed.iter().flat_map(|m| m.iter()) {
-            let line = find_line(&text, Some("fixed"), p);
-            check_path(p).map_err(|m| fail(line, Some(p), m))?;
-            if f.space.get(p).is_some() {
-                return Err(fail(line, Some(p), "is both fixed and searched".into()));
-            }
-            fixed.push((p.clone(), v.clone()));
-        }
-        let space = Space { params };
-        let trials = match (f.method, f.trials) {
-            (Method::Grid, t) => {
-                let Some(n) = space.grid_size() else {
-                    let bad = space
-                        .params
-                        .iter()
-                        .find(|p| p.dist.levels().is_none())
-                        .map(|p| p.path.clone())
-                        .unwrap_or_default();
-                    return Err(fail(
-                        find_line(&text, Some("space"), &bad),
-                        Some(&bad),
-                        "a grid search needs `grid:`, `choice:` or `int_uniform:` values, not a continuous range".into(),
-                    ));
-                };
-                if n > MAX_GRID {
-                    return Err(fail(
-                        top("space"),
-                        Some("space"),
-                        format!("the grid has {n} points (at most {MAX_GRID})"),
-                    ));
-                }
-                match t {
-                    Some(t) if t != n => {
-                        return Err(fail(
-                            top("trials"),
-                            Some("trials"),
-                            format!("a grid search runs every point: the grid has {n}, not {t} (leave `trials` out)"),
-                        ))
-                    }
-                    _ => n,
-                }
-            }
-            (_, Some(t)) if (1..=MAX_TRIALS).contains(&t) => t,
-            (_, Some(t)) => {
-                return Err(fail(
-                    top("trials"),
-                    Some("trials"),
-                    format!("{t} trials: give 1 to {MAX_TRIALS}"),
-                ))
-            }
-            (m, None) => {
-                return Err(fail(
-                    None,
-                    Some("trials"),
-                    format!("missing: a {} search needs a number of trials", m.name()),
-                ))
-            }
-        };
-        let initial = match (f.method, f.initial) {
-            (Method::Bayes, Some(i)) if i < 2 || i > trials => {
-                return Err(fail(
-                    top("initial"),
-                    Some("initial"),
-                    format!("{i} initial random trials: give 2 to `trials` ({trials})"),
-                ))
-            }
-            (Method::Bayes, Some(i)) => i,
-            (Method::Bayes, None) => (2 * space.dims()).max(3).min(trials),
-            (_, Some(_)) => {
-                return Err(fail(
-                    top("initial"),
-                    Some("initial"),
-                    "only a bayes search has initial random trials".into(),
-                ))
-            }
-            (_, None) => 0,
-        };
+        let (base_path, base, base_value) = r.base(path, &f)?;
+        let ancestors = r.ancestors(&base, &base_path, &f)?;
+        let seeds = r.seeds(&f, &base)?;
+        let space = r.space(&f)?;
+        let fixed = r.fixed(&f)?;
+        let trials = r.trials(&f, &space)?;
+        let initial = r.initial(&f, &space, trials)?;
         let sweep = Sweep {
             name,
             file: path.to_path_buf(),
@@ -447,58 +268,10 @@ impl Sweep {
             space,
             ancestors,
         };
-        // The fixed settings alone, then each parameter's probes with them.
-        let probe_seed = sweep.seeds.first().copied();
-        let with_fixed = sweep.derive(&[], probe_seed).map_err(|e| {
-            let key = sweep
-                .fixed
-                .first()
-                .map(|(k, _)| k.clone())
-                .unwrap_or_default();
-            fail(
-                find_line(&text, Some("fixed"), &key),
-                Some("fixed"),
-                inner(&e),
-            )
-        })?;
-        for (i, p) in sweep.space.params.iter().enumerate() {
-            for v in p.dist.probes() {
-                let mut vals: Vec<Option<serde_yaml::Value>> = vec![None; sweep.space.dims()];
-                vals[i] = Some(v.clone());
-                if let Err(e) = sweep.derive_partial(&vals, probe_seed) {
-                    return Err(fail(
-                        find_line(&text, Some("space"), &p.path),
-                        Some(&p.path),
-                        format!("value {}: {}", super::space::show_value(&v), inner(&e)),
-                    ));
-                }
-            }
-        }
-        let StageKind::Train { train, .. } = &with_fixed.stage(&sweep.stage).expect("kept").kind
-        else {
-            unreachable!("checked: a train stage")
-        };
-        let obj_line = top("objective");
-        match sweep.objective {
-            Objective::Episodes if train.until.is_none() => {
-                return Err(fail(
-                    obj_line,
-                    Some("objective"),
-                    format!("stage `{}` has no `until`, so there is no target to count episodes to; use greedy or final", sweep.stage),
-                ))
-            }
-            Objective::Greedy if train.eval.is_none() => {
-                return Err(fail(
-                    obj_line,
-                    Some("objective"),
-                    format!("stage `{}` has no `train.eval`, so there is no greedy success", sweep.stage),
-                ))
-            }
-            _ => {}
-        }
+        let with_fixed = r.probes(&sweep)?;
+        r.objective(&sweep, &with_fixed)?;
         Ok(sweep)
     }
-
     /// The base with the fixed settings and `values` (one per parameter) applied, cut
     /// down to the tuned stage and its ancestors, for one seed (None: the base's).
     pub fn derive(
@@ -679,5 +452,322 @@ pub fn sampler_for(
             seed,
             initial,
         )),
+    }
+}
+
+/// A sweep file's text, for the steps of `Sweep::load` and their located errors.
+struct Reader {
+    file: String,
+    text: String,
+}
+
+impl Reader {
+    fn fail(&self, line: Option<usize>, key: Option<&str>, message: String) -> SpecError {
+        SpecError {
+            file: self.file.clone(),
+            line: line.map(|l| l.to_string()),
+            stage: None,
+            key: key.map(String::from),
+            message,
+        }
+    }
+
+    /// The line of a top-level key.
+    fn top(&self, key: &str) -> Option<usize> {
+        find_line(&self.text, None, key)
+    }
+
+    /// The file, bounded, and its typed view.
+    fn read(path: &Path) -> Result<(Reader, SweepFile), SpecError> {
+        let r = Reader {
+            file: path.display().to_string(),
+            text: String::new(),
+        };
+        let fail =
+            |line: Option<usize>, key: Option<&str>, message: String| r.fail(line, key, message);
+        let len = std::fs::metadata(path)
+            .map_err(|e| fail(None, None, format!("cannot read: {e}")))?
+            .len();
+        if len > crate::pipeline::spec::MAX_FILE_BYTES {
+            return Err(fail(
+                None,
+                None,
+                format!("{len} bytes is too large for a sweep file"),
+            ));
+        }
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| fail(None, None, format!("cannot read: {e}")))?;
+        let f: SweepFile = serde_yaml::from_str(&text).map_err(|e| yaml_error(&r.file, &e))?;
+        Ok((Reader { text, ..r }, f))
+    }
+
+    /// The base curriculum: as given, else relative to the sweep file's folder; loaded,
+    /// and as YAML for the trials' derived files.
+    fn base(
+        &self,
+        path: &Path,
+        f: &SweepFile,
+    ) -> Result<(PathBuf, Curriculum, serde_yaml::Value), SpecError> {
+        let r = self;
+        let base_path = if f.base.exists() {
+            f.base.clone()
+        } else {
+            match path.parent().map(|p| p.join(&f.base)) {
+                Some(p) if p.exists() => p,
+                _ => {
+                    return Err(r.fail(
+                        r.top("base"),
+                        Some("base"),
+                        format!("no curriculum file {}", f.base.display()),
+                    ))
+                }
+            }
+        };
+        let base = crate::pipeline::spec::load(&base_path)?;
+        let base_text = std::fs::read_to_string(&base_path)
+            .map_err(|e| r.fail(r.top("base"), Some("base"), e.to_string()))?;
+        let base_value: serde_yaml::Value =
+            serde_yaml::from_str(&base_text).map_err(|e| yaml_error(&r.file, &e))?;
+        Ok((base_path, base, base_value))
+    }
+
+    /// The tuned stage's ancestors (weights parents and `after`), in the base's file order.
+    fn ancestors(
+        &self,
+        base: &Curriculum,
+        base_path: &Path,
+        f: &SweepFile,
+    ) -> Result<Vec<String>, SpecError> {
+        let r = self;
+        let Some(st) = base.stage(&f.stage) else {
+            return Err(r.fail(
+                r.top("stage"),
+                Some("stage"),
+                format!(
+                    "{} has no stage `{}` (stages: {})",
+                    base_path.display(),
+                    f.stage,
+                    base.stage_names()
+                ),
+            ));
+        };
+        if matches!(st.kind, StageKind::Graft(_)) {
+            return Err(r.fail(
+                r.top("stage"),
+                Some("stage"),
+                format!(
+                    "`{}` is a graft stage: there is nothing to train or tune",
+                    f.stage
+                ),
+            ));
+        }
+        let mut anc = std::collections::BTreeSet::new();
+        let mut todo: Vec<String> = st.deps().cloned().collect();
+        while let Some(d) = todo.pop() {
+            if anc.insert(d.clone()) {
+                todo.extend(base.stage(&d).expect("known").deps().cloned());
+            }
+        }
+        Ok(base
+            .stages
+            .iter()
+            .filter(|s| anc.contains(&s.name))
+            .map(|s| s.name.clone())
+            .collect())
+    }
+
+    fn seeds(&self, f: &SweepFile, base: &Curriculum) -> Result<Vec<u64>, SpecError> {
+        let r = self;
+        let seeds = f.seeds.clone().unwrap_or_else(|| base.seeds.clone());
+        if f.seeds.is_some() {
+            let mut s = seeds.clone();
+            s.sort();
+            s.dedup();
+            if seeds.is_empty() || seeds.len() > MAX_SEEDS || s.len() != seeds.len() {
+                return Err(r.fail(
+                    r.top("seeds"),
+                    Some("seeds"),
+                    format!("give 1 to {MAX_SEEDS} different seeds per trial"),
+                ));
+            }
+        }
+        Ok(seeds)
+    }
+
+    fn space(&self, f: &SweepFile) -> Result<Space, SpecError> {
+        let r = self;
+        let mut params = Vec::new();
+        for (p, d) in f.space.iter() {
+            let line = find_line(&r.text, Some("space"), p);
+            check_path(p).map_err(|m| r.fail(line, Some(p), m))?;
+            let d = Dist::from_value(d).map_err(|m| r.fail(line, Some(p), m))?;
+            d.check().map_err(|m| r.fail(line, Some(p), m))?;
+            params.push(Param {
+                path: p.clone(),
+                dist: d,
+            });
+        }
+        if params.is_empty() {
+            return Err(r.fail(
+                r.top("space"),
+                Some("space"),
+                "no parameters to search".into(),
+            ));
+        }
+        Ok(Space { params })
+    }
+
+    fn fixed(&self, f: &SweepFile) -> Result<Vec<(String, serde_yaml::Value)>, SpecError> {
+        let r = self;
+        let mut fixed = Vec::new();
+        for (p, v) in f.fixed.iter().flat_map(|m| m.iter()) {
+            let line = find_line(&r.text, Some("fixed"), p);
+            check_path(p).map_err(|m| r.fail(line, Some(p), m))?;
+            if f.space.get(p).is_some() {
+                return Err(r.fail(line, Some(p), "is both fixed and searched".into()));
+            }
+            fixed.push((p.clone(), v.clone()));
+        }
+        Ok(fixed)
+    }
+
+    /// The number of trials: the grid's size, or the file's `trials`.
+    fn trials(&self, f: &SweepFile, space: &Space) -> Result<usize, SpecError> {
+        let r = self;
+        Ok(match (f.method, f.trials) {
+            (Method::Grid, t) => {
+                let Some(n) = space.grid_size() else {
+                    let bad = space
+                        .params
+                        .iter()
+                        .find(|p| p.dist.levels().is_none())
+                        .map(|p| p.path.clone())
+                        .unwrap_or_default();
+                    return Err(r.fail(
+                        find_line(&r.text, Some("space"), &bad),
+                        Some(&bad),
+                        "a grid search needs `grid:`, `choice:` or `int_uniform:` values, not a continuous range".into(),
+                    ));
+                };
+                if n > MAX_GRID {
+                    return Err(r.fail(
+                        r.top("space"),
+                        Some("space"),
+                        format!("the grid has {n} points (at most {MAX_GRID})"),
+                    ));
+                }
+                match t {
+                    Some(t) if t != n => {
+                        return Err(r.fail(
+                            r.top("trials"),
+                            Some("trials"),
+                            format!("a grid search runs every point: the grid has {n}, not {t} (leave `trials` out)"),
+                        ))
+                    }
+                    _ => n,
+                }
+            }
+            (_, Some(t)) if (1..=MAX_TRIALS).contains(&t) => t,
+            (_, Some(t)) => {
+                return Err(r.fail(
+                    r.top("trials"),
+                    Some("trials"),
+                    format!("{t} trials: give 1 to {MAX_TRIALS}"),
+                ))
+            }
+            (m, None) => {
+                return Err(r.fail(
+                    None,
+                    Some("trials"),
+                    format!("missing: a {} search needs a number of trials", m.name()),
+                ))
+            }
+        })
+    }
+
+    /// Bayes: the random trials before the GP.
+    fn initial(&self, f: &SweepFile, space: &Space, trials: usize) -> Result<usize, SpecError> {
+        let r = self;
+        Ok(match (f.method, f.initial) {
+            (Method::Bayes, Some(i)) if i < 2 || i > trials => {
+                return Err(r.fail(
+                    r.top("initial"),
+                    Some("initial"),
+                    format!("{i} initial random trials: give 2 to `trials` ({trials})"),
+                ))
+            }
+            (Method::Bayes, Some(i)) => i,
+            (Method::Bayes, None) => (2 * space.dims()).max(3).min(trials),
+            (_, Some(_)) => {
+                return Err(r.fail(
+                    r.top("initial"),
+                    Some("initial"),
+                    "only a bayes search has initial random trials".into(),
+                ))
+            }
+            (_, None) => 0,
+        })
+    }
+
+    /// The fixed settings alone, then each parameter's probes with them, each in a
+    /// derived curriculum; returns the one with the fixed settings.
+    fn probes(&self, sweep: &Sweep) -> Result<Curriculum, SpecError> {
+        let r = self;
+        let probe_seed = sweep.seeds.first().copied();
+        let with_fixed = sweep.derive(&[], probe_seed).map_err(|e| {
+            let key = sweep
+                .fixed
+                .first()
+                .map(|(k, _)| k.clone())
+                .unwrap_or_default();
+            r.fail(
+                find_line(&r.text, Some("fixed"), &key),
+                Some("fixed"),
+                inner(&e),
+            )
+        })?;
+        for (i, p) in sweep.space.params.iter().enumerate() {
+            for v in p.dist.probes() {
+                let mut vals: Vec<Option<serde_yaml::Value>> = vec![None; sweep.space.dims()];
+                vals[i] = Some(v.clone());
+                if let Err(e) = sweep.derive_partial(&vals, probe_seed) {
+                    return Err(r.fail(
+                        find_line(&r.text, Some("space"), &p.path),
+                        Some(&p.path),
+                        format!("value {}: {}", super::space::show_value(&v), inner(&e)),
+                    ));
+                }
+            }
+        }
+        Ok(with_fixed)
+    }
+
+    /// The objective needs what the tuned stage has: `until` to count episodes to, `eval`
+    /// for a greedy success.
+    fn objective(&self, sweep: &Sweep, with_fixed: &Curriculum) -> Result<(), SpecError> {
+        let r = self;
+        let StageKind::Train { train, .. } = &with_fixed.stage(&sweep.stage).expect("kept").kind
+        else {
+            unreachable!("checked: a train stage")
+        };
+        let obj_line = r.top("objective");
+        match sweep.objective {
+            Objective::Episodes if train.until.is_none() => {
+                return Err(r.fail(
+                    obj_line,
+                    Some("objective"),
+                    format!("stage `{}` has no `until`, so there is no target to count episodes to; use greedy or final", sweep.stage),
+                ))
+            }
+            Objective::Greedy if train.eval.is_none() => {
+                return Err(r.fail(
+                    obj_line,
+                    Some("objective"),
+                    format!("stage `{}` has no `train.eval`, so there is no greedy success", sweep.stage),
+                ))
+            }
+            _ => {}
+        }
+        Ok(())
     }
 }

@@ -1,4 +1,4 @@
-//! The network's matmuls on host buffers, with [`fixed`](super::fixed)'s kernel: every
+//! The network's matmuls on host buffers, with [`fixed`]'s kernel: every
 //! output element is one multiply-add chain in a fixed order, so a result has the same
 //! bits on every CPU (AVX-512, AVX2 or neither) and thread count.
 //!
@@ -10,8 +10,16 @@
 //! kernel's in the last places (tested below to stay within rounding; `bench agent`
 //! counts the differing elements).
 
+pub mod fixed;
+mod reference;
+mod view;
+
+use reference::reference_into;
+pub use reference::reference_matmul;
 use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicBool, Ordering};
+use view::checked;
+pub use view::View;
 
 static REFERENCE: AtomicBool = AtomicBool::new(false);
 
@@ -25,47 +33,6 @@ fn reference() -> bool {
     REFERENCE.load(Ordering::Relaxed)
 }
 
-/// A strided, read-only view of an `rows x cols` matrix in `data`.
-#[derive(Clone, Copy, Debug)]
-pub struct View<'a> {
-    pub(super) data: &'a [f32],
-    pub(super) rows: usize,
-    pub(super) cols: usize,
-    /// Row and column strides, in elements.
-    pub(super) rs: usize,
-    pub(super) cs: usize,
-}
-
-impl<'a> View<'a> {
-    /// A row-major `rows x cols` matrix.
-    pub fn new(data: &'a [f32], rows: usize, cols: usize) -> View<'a> {
-        assert_eq!(data.len(), rows * cols, "matrix view: length");
-        View {
-            data,
-            rows,
-            cols,
-            rs: cols,
-            cs: 1,
-        }
-    }
-
-    /// Element (r, c).
-    pub fn at(&self, r: usize, c: usize) -> f32 {
-        self.data[r * self.rs + c * self.cs]
-    }
-
-    /// The transpose (a stride swap, no copy).
-    pub fn t(self) -> View<'a> {
-        View {
-            rows: self.cols,
-            cols: self.rows,
-            rs: self.cs,
-            cs: self.rs,
-            ..self
-        }
-    }
-}
-
 /// `out = a · b`, `out` row-major `a.rows x b.cols` (overwritten, not read).
 pub fn matmul_into(a: View, b: View, out: &mut [f32]) {
     if !checked(a, b, out.len()) {
@@ -75,14 +42,14 @@ pub fn matmul_into(a: View, b: View, out: &mut [f32]) {
     if reference() {
         reference_into(a, b, out);
     } else {
-        fixed_into(a, b, super::fixed::as_uninit(out));
+        fixed_into(a, b, fixed::as_uninit(out));
     }
 }
 
 /// The fixed kernel into `out` (`checked` shapes), which it writes whole.
 fn fixed_into(a: View, b: View, out: &mut [MaybeUninit<f32>]) {
-    super::fixed::matmul(
-        super::fixed::Kernel::detect(),
+    fixed::matmul(
+        fixed::Kernel::detect(),
         a,
         b,
         out,
@@ -90,67 +57,8 @@ fn fixed_into(a: View, b: View, out: &mut [MaybeUninit<f32>]) {
     );
 }
 
-/// Checks shapes and bounds for an output of `len` elements; `false` when there is
-/// nothing to compute (an empty output, or `k == 0`: the output is all zeros).
-fn checked(a: View, b: View, len: usize) -> bool {
-    let (m, k, n) = (a.rows, a.cols, b.cols);
-    assert_eq!(b.rows, k, "matmul: inner dimensions");
-    assert_eq!(len, m * n, "matmul: output length");
-    if m == 0 || n == 0 || k == 0 {
-        return false;
-    }
-    // Every element the kernel reads lies inside its slice.
-    for v in [&a, &b] {
-        assert!(
-            (v.rows - 1) * v.rs + (v.cols - 1) * v.cs < v.data.len(),
-            "matmul: view out of bounds"
-        );
-    }
-    true
-}
-
-/// `a · b` with the reference kernel (gemm 0.15, as dfdx calls it), whatever
-/// [`use_reference_kernel`] says: for comparisons of the two kernels' bits.
-pub fn reference_matmul(a: View, b: View) -> Vec<f32> {
-    let mut out = vec![0f32; a.rows * b.cols];
-    if checked(a, b, out.len()) {
-        reference_into(a, b, &mut out);
-    }
-    out
-}
-
-/// gemm 0.15 with dfdx's arguments (`checked` shapes).
-fn reference_into(a: View, b: View, out: &mut [f32]) {
-    let (m, k, n) = (a.rows, a.cols, b.cols);
-    // SAFETY: the bounds were checked above; `out` is exclusively borrowed and does not
-    // alias `a` or `b` (both shared borrows).
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            out.as_mut_ptr(),
-            1,
-            n as isize,
-            false,
-            a.data.as_ptr(),
-            a.cs as isize,
-            a.rs as isize,
-            b.data.as_ptr(),
-            b.cs as isize,
-            b.rs as isize,
-            0.0,
-            1.0,
-            false,
-            false,
-            false,
-            gemm::Parallelism::Rayon(rayon::current_num_threads()),
-        )
-    }
-}
-
 /// `a · w` in a new row-major buffer for a weight matrix `w` (`a.cols x n`, row-major)
-/// that is also given as [`fixed::pack`](super::fixed::pack)'s panels, `packed`: the
+/// that is also given as [`fixed::pack`](fixed::pack)'s panels, `packed`: the
 /// kernel reads those (the reference kernel reads `w`).
 pub fn matmul_weights(a: View, w: &[f32], packed: &[f32], n: usize) -> Vec<f32> {
     if reference() || a.rows == 0 || n == 0 || a.cols == 0 {
@@ -161,8 +69,8 @@ pub fn matmul_weights(a: View, w: &[f32], packed: &[f32], n: usize) -> Vec<f32> 
         "matmul: view out of bounds"
     );
     new_output(a.rows * n, |out| {
-        super::fixed::matmul_packed(
-            super::fixed::Kernel::detect(),
+        fixed::matmul_packed(
+            fixed::Kernel::detect(),
             a,
             packed,
             n,
@@ -196,33 +104,9 @@ pub fn matmul(a: View, b: View) -> Vec<f32> {
     new_output(len, |out| fixed_into(a, b, out))
 }
 
-/// Helpers for the matmul tests here and in `nn::fixed`.
-#[cfg(test)]
-pub(super) mod test_support {
-    use rand::Rng;
-
-    /// `n` entries in [-1, 1), some exact zeros, as after a ReLU.
-    pub fn random(n: usize, rng: &mut impl Rng) -> Vec<f32> {
-        (0..n)
-            .map(|_| {
-                let v: f32 = rng.gen_range(-1.0..1.0);
-                if v < -0.7 {
-                    0.0
-                } else {
-                    v
-                }
-            })
-            .collect()
-    }
-
-    pub fn bits(v: &[f32]) -> Vec<u32> {
-        v.iter().map(|x| x.to_bits()).collect()
-    }
-}
-
 #[cfg(test)]
 mod tests {
-    use super::test_support::{bits, random};
+    use super::view::test_support::{bits, random};
     use super::{matmul, matmul_into, matmul_weights, View};
     use dfdx::prelude::{Axes2, Cpu, PermuteTo, TensorFromVec, TryMatMul};
     use rand::SeedableRng;
@@ -256,7 +140,7 @@ mod tests {
             let want_dw = th.permute::<_, Axes2<1, 0>>().matmul(tdz.clone()).as_vec();
             let want_dh = tdz.matmul(tw.permute::<_, Axes2<1, 0>>()).as_vec();
             let mut packed = Vec::new();
-            crate::nn::fixed::pack(&w, i, o, &mut packed);
+            super::fixed::pack(&w, i, o, &mut packed);
             for threads in [1, 2] {
                 let pool = rayon::ThreadPoolBuilder::new()
                     .num_threads(threads)

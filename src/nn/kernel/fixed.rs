@@ -11,8 +11,7 @@
 //! multiply then an add, so does this one (`c = c + a*b`, same order): a one-row product
 //! with `B`'s rows contiguous (acting for one state), a one-column one, and `k <= 2`.
 //! With it, every product of the 256-256 nets has gemm 0.15's bits, so the shipped
-//! results reproduce (session 16: with fused one-row products, seed 3's chain ended
-//! with a different E15).
+//! results reproduce (fused one-row products change seed 3's whole chain from E14 on).
 //!
 //! Layout: register tiles of `MR x NR` outputs. The `A` operand is read in place through
 //! its strides (each row panel broadcasts one element per row per step); the `B` operand
@@ -20,7 +19,7 @@
 //! is copied. A column panel of `B` that several row panels read, or a partial one, is
 //! copied contiguous (zero-padded); weights come packed already ([`pack`]).
 
-use super::gemm::View;
+use super::view::View;
 use std::mem::MaybeUninit;
 
 /// `out` as a slice the kernels may write (not read) uninitialised.
@@ -198,7 +197,7 @@ unsafe impl Sync for Dst {}
 
 /// `out = a · b` (row-major `a.rows x b.cols`, overwritten), with kernel `kern` on up to
 /// `threads` rayon threads. Shapes and bounds are the caller's to check
-/// ([`super::gemm::matmul_into`]); `k >= 1`, `m, n >= 1`.
+/// (`kernel::matmul_into`); `k >= 1`, `m, n >= 1`.
 pub(super) fn matmul(kern: Kernel, a: View, b: View, out: &mut [MaybeUninit<f32>], threads: usize) {
     let (m, k, n) = (a.rows, a.cols, b.cols);
     debug_assert_eq!(b.rows, k);
@@ -606,9 +605,9 @@ mod x86 {
 
 #[cfg(test)]
 mod tests {
+    use super::super::view::test_support::{bits, random};
+    use super::super::view::View;
     use super::{matmul, Kernel};
-    use crate::nn::gemm::test_support::{bits, random};
-    use crate::nn::gemm::View;
     use rand::SeedableRng;
 
     /// Tests: [`matmul`] with the thread split taken whatever the problem size.
@@ -738,7 +737,7 @@ mod tests {
             let a = random(k, &mut rng);
             let b = random(k * n, &mut rng);
             let (va, vb) = (View::new(&a, 1, k), View::new(&b, k, n));
-            let want = bits(&crate::nn::gemm::reference_matmul(va, vb));
+            let want = bits(&super::super::reference::reference_matmul(va, vb));
             let mut packed = Vec::new();
             super::pack(&b, k, n, &mut packed);
             for kern in Kernel::available() {
