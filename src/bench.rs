@@ -6,6 +6,34 @@ use rand::{Rng, SeedableRng};
 use std::sync::Arc;
 use std::time::Instant;
 
+/// What `curriculum bench` measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Target {
+    /// Physics and env stepping.
+    Env,
+    /// The agent's update, acting and sum tree.
+    Agent,
+    /// Training on E8, end to end.
+    E2e,
+    All,
+}
+
+impl Target {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Target::Env => "env",
+            Target::Agent => "agent",
+            Target::E2e => "e2e",
+            Target::All => "all",
+        }
+    }
+
+    /// This target includes `part`.
+    pub fn covers(&self, part: Target) -> bool {
+        *self == Target::All || *self == part
+    }
+}
+
 /// One measured figure.
 #[derive(Debug, Clone)]
 pub struct Figure {

@@ -121,8 +121,8 @@ pub enum Command {
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
     /// What to measure: env, agent, e2e (training on E8) or all.
-    #[arg(default_value = "all")]
-    pub what: String,
+    #[arg(value_enum, default_value = "all")]
+    pub what: crate::bench::Target,
     /// Seconds per measurement, exactly (default: 2 for env, 20 for e2e; 5 with --quick).
     #[arg(long)]
     pub seconds: Option<f64>,

@@ -1,4 +1,4 @@
-//! Stages keep their best policy (issue 10): periodic greedy evaluation recorded in
+//! Stages keep their best policy: periodic greedy evaluation recorded in
 //! metrics.csv, `best.safetensors`, `until: {greedy_success}`, and children that start
 //! from the parent's best unless `from: {stage, checkpoint: final}` says otherwise.
 mod common;
@@ -143,7 +143,7 @@ fn until_greedy_success_stops_at_the_first_evaluation_that_reaches_it() {
 
 #[test]
 fn a_stage_without_eval_is_evaluated_greedily_once_when_it_ends() {
-    // Issue 12: every stage has a greedy success at the end, for the lock and `report`.
+    // Every stage has a greedy success at the end, for the lock and `report`.
     // A goal below the resting object: every greedy episode succeeds.
     let yaml = FILE.replace("goal_height: 0.26", "goal_height: 0.01");
     let (_dir, _file, ck, code, out) = run_fresh(&yaml);

@@ -1,4 +1,4 @@
-//! Stage runs as jobs (issue 15) without Slurm: `run --executor processes` submits the
+//! Stage runs as jobs without Slurm: `run --executor processes` submits the
 //! same jobs that Slurm would run (`curriculum job`), as child processes here. Parallel
 //! branches finish at the same time in separate processes and must all land in the one
 //! lock file; a failing job cancels its dependants and names its log; a rerun submits

@@ -1,4 +1,4 @@
-//! Reliability (issue 11): a failing stage ends the run with an error and leaves the
+//! Reliability: a failing stage ends the run with an error and leaves the
 //! others resumable; inputs that used to pass `validate` and then panic, abort or hang
 //! inside a stage are refused up front with exit 2, naming the file and key.
 use curriculum::pipeline::lock::{Lock, Outcome};

@@ -1,4 +1,4 @@
-//! Reliability (issue 11): crafted checkpoints, hostile names and paths, `--force`, and
+//! Reliability: crafted checkpoints, hostile names and paths, `--force`, and
 //! messages that name the right thing. Every probe exits 2 with a clear message, and no
 //! file is destroyed.
 mod common;

@@ -1,4 +1,4 @@
-//! Offscreen rendering (issue 13): a real checkpoint's first frame shows the object where
+//! Offscreen rendering: a real checkpoint's first frame shows the object where
 //! the camera math puts it, GIFs decode with the frames the episode should have, the
 //! hand-model sheet has three views, and bad output paths or sizes exit 2 without a panic.
 //! Needs OSMesa (`apt-get install -y libosmesa6-dev`, as README.md and .ci/run do).

@@ -1,4 +1,4 @@
-//! Resume is exact (issue 11): the quickstart's settings, interrupted with SIGINT and run
+//! Resume is exact: the quickstart's settings, interrupted with SIGINT and run
 //! again, give byte for byte the metrics.csv and final network of an uninterrupted run.
 //! latest.safetensors carries the agent and the envs' RNGs, latest.replay the replay
 //! memory, and an interrupt rolls back to the last checkpoint.

@@ -1,4 +1,4 @@
-//! Seeds as a dimension (issue 12): `seeds:` / `--seeds` run every stage once per seed
+//! Seeds as a dimension: `seeds:` / `--seeds` run every stage once per seed
 //! under `seed-<n>/`, `--jobs` seeds at a time; seeds differ, a seed reproduces exactly;
 //! `report` gives IQM and bootstrap CIs and a band plot; `compare` gives a verdict.
 mod common;

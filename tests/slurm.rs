@@ -1,4 +1,4 @@
-//! `run --executor slurm` against a real single-node Slurm (issue 15): the cluster is
+//! `run --executor slurm` against a real single-node Slurm: the cluster is
 //! started by tests/slurm/start.sh in a temp folder on free ports and stopped by
 //! tests/slurm/stop.sh (its own daemons only, by PID). Skipped, saying so, only where
 //! Slurm is not installed and cannot be (not root, or no apt-get).

@@ -1,4 +1,4 @@
-//! The scripted survey (issue 10): on the MPL, every default shape (and every sized object
+//! The scripted survey: on the MPL, every default shape (and every sized object
 //! the headline curriculum's stages use, read from curricula/mpl_two_to_three.yaml) x every
 //! start height of the study's range x (thumb + index, thumb + index + middle) is lifted above the goal by
 //! the env's own discrete actions through `GraspEnv::step` and the task's own reward

@@ -5,12 +5,8 @@ use crate::console::Console;
 use crate::error::bad_input;
 
 pub fn bench(a: &BenchArgs, out: &Console) -> anyhow::Result<i32> {
-    let what = a.what.as_str();
-    if !["env", "agent", "e2e", "all"].contains(&what) {
-        return Err(bad_input(format!(
-            "bench: unknown target `{what}` (env, agent, e2e, all)"
-        )));
-    }
+    use crate::bench::Target;
+    let what = a.what;
     if let Some(s) = a.seconds {
         if !(s > 0.0 && s <= 3600.0) {
             return Err(bad_input(format!("--seconds {s}: must be in (0, 3600]")));
@@ -23,18 +19,19 @@ pub fn bench(a: &BenchArgs, out: &Console) -> anyhow::Result<i32> {
         parse_choice("--mode", "mode", &a.mode, "single, simultaneous")?;
     let hiddens = hidden_sizes(&a.hidden)?;
     out.line(format!(
-        "curriculum bench {what}: {} cores available, MuJoCo {}",
+        "curriculum bench {}: {} cores available, MuJoCo {}",
+        what.name(),
         std::thread::available_parallelism()
             .map(|n| n.get())
             .unwrap_or(1),
         crate::mujoco::version_string()
     ))?;
-    if what == "env" || what == "all" {
+    if what.covers(Target::Env) {
         for f in crate::bench::bench_env(a.seconds.unwrap_or(2.0), a.threads)? {
             out.line(f.to_string())?;
         }
     }
-    if what == "agent" || what == "all" {
+    if what.covers(Target::Agent) {
         let mut opts = crate::agent::bench::BenchOptions::default();
         if a.quick {
             opts.updates = 20;
@@ -45,7 +42,7 @@ pub fn bench(a: &BenchArgs, out: &Console) -> anyhow::Result<i32> {
             out.line(line)?;
         }
     }
-    if what == "e2e" || what == "all" {
+    if what.covers(Target::E2e) {
         // `--seconds` is exactly the time per network.
         let secs = a.seconds.unwrap_or(if a.quick { 5.0 } else { 20.0 });
         for f in crate::bench::bench_e2e(secs, &hiddens, a.envs, mode)? {

@@ -27,7 +27,7 @@ impl History {
 }
 
 /// Proposes trial `k`'s point in `[0, 1]^d`. Implementations are deterministic given
-/// their seed, `k` and the history, so a sweep can be replayed; the sweep driver also
+/// their seed, `k` and the history, so a sweep can be replayed; the sweep's source also
 /// records every proposal, so a resumed sweep never asks twice.
 pub trait Sampler: Send {
     /// None: nothing left to propose (a grid that is exhausted).

@@ -7,7 +7,7 @@
 //! across hosts whatever SIMD width they have, which a blocked GEMM that sums partial
 //! dot products (gemm 0.19's AVX-512 and AVX2 kernels differ from each other) is not.
 //!
-//! The exception, [`Sum::of`]: where gemm 0.15 (the kernel before this one) sums with a
+//! The exception, [`Sum::of`]: where gemm 0.15 (the reference kernel) sums with a
 //! multiply then an add, so does this one (`c = c + a*b`, same order): a one-row product
 //! with `B`'s rows contiguous (acting for one state), a one-column one, and `k <= 2`.
 //! With it, every product of the 256-256 nets has gemm 0.15's bits, so the shipped
@@ -466,7 +466,7 @@ enum Sum {
 }
 
 impl Sum {
-    /// Where gemm 0.15 (the kernel before this one) sums unfused, so does this kernel,
+    /// Where gemm 0.15 (the reference kernel) sums unfused, so does this kernel,
     /// so that those products keep the bits the shipped results were produced with: its
     /// matrix-vector path (one row with `B`'s rows contiguous, as acting for one state
     /// multiplies by the weights; or one column with `A`'s columns contiguous) and its
