@@ -15,6 +15,8 @@ pub enum Target {
     Agent,
     /// Training on E8, end to end.
     E2e,
+    /// What a stage run costs beyond training (model, envs, checkpoints, lock, plan).
+    Stage,
     All,
 }
 
@@ -24,6 +26,7 @@ impl Target {
             Target::Env => "env",
             Target::Agent => "agent",
             Target::E2e => "e2e",
+            Target::Stage => "stage",
             Target::All => "all",
         }
     }
@@ -236,5 +239,124 @@ pub fn bench_e2e(
             });
         }
     }
+    Ok(out)
+}
+
+/// A curriculum of `n` one-episode gripper stages, each from the one before.
+pub fn chain_curriculum(n: usize) -> String {
+    let mut s = String::from(
+        "name: chain\nhand: gripper\nseed: 1\ndefaults:\n  agent: {hidden: [16], batch: 8, learning_starts: 10, replay: {capacity: 2000}, epsilon: {over_episodes: 5}}\n  task: {object: sphere, start_height: 0.15, goal_height: 0.26, steps: 20}\nstages:\n  s0: {fingers: [claw_left], train: {episodes: 1, threads: 1, envs: 1}}\n",
+    );
+    for i in 1..n {
+        s.push_str(&format!(
+            "  s{i}: {{from: s{}, train: {{episodes: 1, threads: 1, envs: 1}}}}\n",
+            i - 1
+        ));
+    }
+    s
+}
+
+/// The mean seconds of `f` over `reps` calls.
+fn mean_secs(reps: usize, mut f: impl FnMut() -> anyhow::Result<()>) -> anyhow::Result<f64> {
+    let t0 = Instant::now();
+    for _ in 0..reps {
+        f()?;
+    }
+    Ok(t0.elapsed().as_secs_f64() / reps as f64)
+}
+
+/// What a stage run costs beyond its training: compiling the hand's model, building its
+/// envs, writing checkpoints (each fsynced), a lock entry into a lock of `stages`
+/// entries, planning `stages` stages; then a chain of `stages` one-episode stages run
+/// end to end (in `dir`, removed after), per stage.
+pub fn bench_stage(stages: usize, dir: &std::path::Path) -> anyhow::Result<Vec<Figure>> {
+    use crate::pipeline::{lock, plan, scheduler, source};
+    let ms = |name: String, secs: f64| Figure {
+        name,
+        value: 1e3 * secs,
+        unit: "ms",
+    };
+    let mut out = Vec::new();
+    for name in ["gripper", "mpl"] {
+        let (hand, fingers, task) = hand_setup(name)?;
+        out.push(ms(
+            format!("{name}: compile the model (MJCF -> mjModel)"),
+            mean_secs(5, || hand.load_model().map(|_| ()).map_err(Into::into))?,
+        ));
+        out.push(ms(
+            format!("{name}: build 2 envs (model + GraspEnv x 2)"),
+            mean_secs(5, || {
+                crate::env::build_envs(&hand, &fingers, &task, 2, 1, 0).map(|_| ())
+            })?,
+        ));
+    }
+    std::fs::create_dir_all(dir)?;
+    let file = dir.join("chain.yaml");
+    std::fs::write(&file, chain_curriculum(stages))?;
+    let cur = crate::pipeline::spec::load(&file)?;
+    let e = lock::Entry {
+        fingerprint: "f".repeat(64),
+        spec_hash: "s".repeat(64),
+        outcome: lock::Outcome::Done,
+        checkpoint_hash: Some("c".repeat(64)),
+        parent_checkpoint_hash: None,
+        parent_checkpoint: None,
+        greedy_success: None,
+        best_episode: None,
+        best_checkpoint_hash: None,
+        episodes: 1,
+        steps: 20,
+        success_rate: Some(0.0),
+        reached_at: None,
+        seconds: 0.1,
+        updated_at: crate::checkpoint::now_rfc3339(),
+    };
+    let lock_path = dir.join("bench.lock");
+    for s in &cur.stages {
+        lock::Lock::record(&lock_path, "chain", 1, &s.name, e.clone())?;
+    }
+    out.push(ms(
+        format!("a lock entry into a lock of {stages} entries (flock, read, write, fsync)"),
+        mean_secs(20, || {
+            lock::Lock::record(&lock_path, "chain", 1, "s0", e.clone()).map(|_| ())
+        })?,
+    ));
+    out.push(ms(
+        format!("parse and check a curriculum of {stages} stages"),
+        mean_secs(3, || {
+            crate::pipeline::spec::load(&file)
+                .map(|_| ())
+                .map_err(Into::into)
+        })?,
+    ));
+    out.push(ms(
+        format!("plan {stages} stages (fingerprints, statuses)"),
+        mean_secs(3, || plan::plan_from_lock(&cur, dir).map(|_| ()))?,
+    ));
+    let root = dir.join("ck");
+    let targets = source::targets(&cur, &[], None, &plan::Selection::default(), &root)?;
+    let console = crate::console::Console::plain_quiet();
+    let t0 = Instant::now();
+    let report = scheduler::run(
+        &mut scheduler::Targets(Some(targets)),
+        &mut crate::pipeline::executor::threads::Threads::new(1, console.clone()),
+        &scheduler::Options {
+            root: root.clone(),
+            ..Default::default()
+        },
+        &console,
+    )?;
+    let per_stage = t0.elapsed().as_secs_f64() / stages as f64;
+    if report.trained().len() != stages {
+        anyhow::bail!(
+            "the chain trained {} of {stages} stages",
+            report.trained().len()
+        );
+    }
+    out.push(ms(
+        format!("a one-episode stage run end to end, in a chain of {stages} (scheduler, threads)"),
+        per_stage,
+    ));
+    std::fs::remove_dir_all(dir)?;
     Ok(out)
 }

@@ -120,7 +120,8 @@ pub enum Command {
 
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
-    /// What to measure: env, agent, e2e (training on E8) or all.
+    /// What to measure: env, agent, e2e (training on E8), stage (what a stage run costs
+    /// beyond training; a chain of 500 one-episode stages, 50 with --quick) or all.
     #[arg(value_enum, default_value = "all")]
     pub what: crate::bench::Target,
     /// Seconds per measurement, exactly (default: 2 for env, 20 for e2e; 5 with --quick).

@@ -26,6 +26,8 @@ struct Inner {
     /// Progress bars are drawn, and lines go above them.
     bars: bool,
     closed: AtomicBool,
+    /// Lines are dropped.
+    quiet: AtomicBool,
 }
 
 impl Default for Console {
@@ -46,6 +48,13 @@ impl Console {
         Console::with_bars(false)
     }
 
+    /// No output at all (a benchmark's inner run).
+    pub fn plain_quiet() -> Console {
+        let c = Console::with_bars(false);
+        c.inner.quiet.store(true, Ordering::SeqCst);
+        c
+    }
+
     fn with_bars(bars: bool) -> Console {
         let target = if bars {
             ProgressDrawTarget::stderr()
@@ -57,6 +66,7 @@ impl Console {
                 multi: MultiProgress::with_draw_target(target),
                 bars,
                 closed: AtomicBool::new(false),
+                quiet: AtomicBool::new(false),
             }),
         }
     }
@@ -82,6 +92,9 @@ impl Console {
         &self,
         f: impl FnOnce(&mut std::io::StdoutLock) -> std::io::Result<()>,
     ) -> Result<(), Closed> {
+        if self.inner.quiet.load(Ordering::Relaxed) {
+            return Ok(());
+        }
         let r = if self.inner.bars {
             self.inner
                 .multi

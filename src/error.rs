@@ -4,8 +4,8 @@
 //! | code | meaning |
 //! |---|---|
 //! | 0 | done: everything asked for is up to date or finished |
-//! | 1 | failed: a bug, a simulation failure, a failed job, damaged state |
-//! | 2 | bad input: a file, flag or folder the user can fix (the message names it) |
+//! | 1 | failed: a stage run or job failed (a bug, a simulation failure, a killed job) |
+//! | 2 | bad input: a file, flag or folder the user can fix, the program's own state files (lock, job registry, proposals, metrics.csv) damaged included; the message names it |
 //! | 3 | a stage ran but did not reach its `until` target (or was blocked by one that did not) |
 //! | 130 | interrupted (Ctrl-C / SIGTERM); the run resumes from its checkpoints |
 

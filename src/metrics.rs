@@ -106,7 +106,8 @@ pub fn read_csv(path: &Path) -> std::io::Result<Vec<Row>> {
     Ok(text.lines().skip(1).filter_map(Row::parse).collect())
 }
 
-/// Rewrite a metrics file keeping only episodes `< keep` (resume after an interrupt).
+/// Rewrite a metrics file keeping only episodes `< keep` (back to a checkpoint),
+/// atomically.
 pub fn truncate_csv(path: &Path, keep: u64) -> std::io::Result<Vec<Row>> {
     let rows: Vec<Row> = if path.exists() {
         read_csv(path)?
@@ -117,13 +118,57 @@ pub fn truncate_csv(path: &Path, keep: u64) -> std::io::Result<Vec<Row>> {
         .into_iter()
         .filter(|r| r.metrics.episode < keep)
         .collect();
+    write_rows(path, &rows)?;
+    Ok(rows)
+}
+
+fn write_rows(path: &Path, rows: &[Row]) -> std::io::Result<()> {
     let mut text = String::from(CSV_HEADER);
     text.push('\n');
-    for r in &rows {
+    for r in rows {
         text.push_str(&r.to_csv());
         text.push('\n');
     }
-    std::fs::write(path, text)?;
+    crate::checkpoint::write_atomic(path, text.as_bytes(), true)
+        .map_err(|e| std::io::Error::other(e.to_string()))
+}
+
+/// The rows a resume at episode `keep` continues from: the file must agree with the
+/// checkpoint (its header, then episodes `0..keep` each exactly once, in any order, and
+/// rows that parse); rows after `keep` are dropped, as the resumed run redoes them.
+/// `Err`: what is wrong, for a message that names the file.
+pub fn resume_rows(path: &Path, keep: u64) -> Result<Vec<Row>, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read it ({e})"))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        format!(
+            "not UTF-8 text (invalid byte at offset {})",
+            e.utf8_error().valid_up_to()
+        )
+    })?;
+    let mut lines = text.lines();
+    if lines.next() != Some(CSV_HEADER) {
+        return Err("its first line is not the metrics header".into());
+    }
+    let mut seen = vec![false; keep as usize];
+    let mut rows = Vec::new();
+    for (i, line) in lines.enumerate() {
+        let r = Row::parse(line).ok_or_else(|| format!("line {} is not a metrics row", i + 2))?;
+        let e = r.metrics.episode;
+        if e >= keep {
+            continue;
+        }
+        if std::mem::replace(&mut seen[e as usize], true) {
+            return Err(format!("episode {e} has two rows (line {})", i + 2));
+        }
+        rows.push(r);
+    }
+    if let Some(first) = seen.iter().position(|s| !s) {
+        let last = first + seen[first..].iter().take_while(|s| !**s).count() - 1;
+        return Err(format!(
+            "episodes {first}-{last} have no row, but the checkpoint resumes at episode {keep}"
+        ));
+    }
+    write_rows(path, &rows).map_err(|e| format!("cannot rewrite it ({e})"))?;
     Ok(rows)
 }
 

@@ -417,8 +417,15 @@ fn an_evaluation_taking_objects_in_turn_plays_each_exactly_its_share_whichever_e
         ..Default::default()
     };
     let mut agent = curriculum::agent::Agent::new(cfg, layout, 1).unwrap();
-    let sum =
-        curriculum::agent::train::evaluate_eps(&mut agent, &mut envs, 4 * n, 1, 0.0, None).unwrap();
+    let sum = curriculum::agent::train::evaluate_eps(
+        &mut agent,
+        &mut envs,
+        4 * n,
+        1,
+        0.0,
+        &Default::default(),
+    )
+    .unwrap();
     assert_eq!(sum.episodes, 4 * n);
     assert_eq!(sum.per_label.len() as u64, n, "{:?}", sum.per_label.keys());
     for (label, l) in &sum.per_label {

@@ -37,6 +37,7 @@ fn shipped_e8_checkpoint_fits_the_hand_and_lifts() {
         6,
         99,
         2,
+        &Default::default(),
     )
     .unwrap();
     assert!(
@@ -97,6 +98,7 @@ fn copy_grafted_e8_nets_need_training_for_three_fingertips() {
                 4,
                 5,
                 2,
+                &Default::default(),
             )
             .unwrap()
         };

@@ -305,7 +305,15 @@ pub fn evaluate<E: Env>(
     episodes: u64,
     threads: usize,
 ) -> Result<EvalSummary, EnvError> {
-    evaluate_eps(agent, envs, episodes, threads, 0.0, None)
+    evaluate_eps(agent, envs, episodes, threads, 0.0, &Watch::default())
+}
+
+/// What may watch an evaluation as it goes: a stop flag (Ctrl-C: the evaluation ends
+/// early with the episodes finished so far) and a callback with the episodes finished.
+#[derive(Default, Clone, Copy)]
+pub struct Watch<'a> {
+    pub stop: Option<&'a std::sync::atomic::AtomicBool>,
+    pub progress: Option<&'a (dyn Fn(u64) + Sync)>,
 }
 
 /// A greedy evaluation that gives up as soon as `stop` is set (Ctrl-C): `None` then, and
@@ -317,7 +325,11 @@ pub fn evaluate_or_stop<E: Env>(
     threads: usize,
     stop: &std::sync::atomic::AtomicBool,
 ) -> Result<Option<EvalSummary>, EnvError> {
-    let sum = evaluate_eps(agent, envs, episodes, threads, 0.0, Some(stop))?;
+    let watch = Watch {
+        stop: Some(stop),
+        progress: None,
+    };
+    let sum = evaluate_eps(agent, envs, episodes, threads, 0.0, &watch)?;
     Ok((!stop.load(std::sync::atomic::Ordering::SeqCst)).then_some(sum))
 }
 
@@ -330,8 +342,9 @@ pub fn evaluate_eps<E: Env>(
     episodes: u64,
     threads: usize,
     epsilon: f64,
-    stop: Option<&std::sync::atomic::AtomicBool>,
+    watch: &Watch,
 ) -> Result<EvalSummary, EnvError> {
+    let stop = watch.stop;
     let k = envs.len();
     // Every env's per-actuator ε (only read when ε > 0; k rows cover any active subset).
     let eps = vec![vec![epsilon; agent.layout().n_actuators()]; k];
@@ -402,6 +415,9 @@ pub fn evaluate_eps<E: Env>(
                     let l = sum.per_label.entry(label).or_default();
                     l.episodes += 1;
                     l.successes += out.success as u64;
+                    if let Some(p) = watch.progress {
+                        p(sum.episodes);
+                    }
                     if started < episodes && left[i] > 0 {
                         let label = pool.reset(i, &mut obs[i * n_in..(i + 1) * n_in])?;
                         running[i] = Some((0.0, 0, label.unwrap_or_default()));

@@ -49,6 +49,13 @@ pub fn bench(a: &BenchArgs, out: &Console) -> anyhow::Result<i32> {
             out.line(f.to_string())?;
         }
     }
+    if what.covers(Target::Stage) {
+        let dir = std::env::temp_dir().join(format!("curriculum-bench-{}", std::process::id()));
+        let stages = if a.quick { 50 } else { 500 };
+        for f in crate::bench::bench_stage(stages, &dir)? {
+            out.line(f.to_string())?;
+        }
+    }
     Ok(0)
 }
 

@@ -17,6 +17,18 @@ pub fn eval(a: &EvalArgs, out: &Console) -> anyhow::Result<i32> {
             a.episodes
         )));
     }
+    // A long evaluation shows its progress, and Ctrl-C ends it with what it has.
+    crate::pipeline::interrupt::install_handler();
+    let bar = out.bar(
+        a.episodes,
+        "  {prefix} [{bar:30}] {pos}/{len} episodes",
+        "eval".into(),
+    );
+    let progress = |n: u64| bar.set_position(n);
+    let watch = crate::agent::train::Watch {
+        stop: Some(&crate::pipeline::interrupt::STOP),
+        progress: Some(&progress),
+    };
     let r = crate::pipeline::eval::evaluate(
         &a.checkpoint,
         None,
@@ -28,11 +40,22 @@ pub fn eval(a: &EvalArgs, out: &Console) -> anyhow::Result<i32> {
         a.episodes,
         a.seed,
         a.envs,
+        &watch,
     )?;
+    bar.finish_and_clear();
     if a.json {
         out.line(serde_json::to_string_pretty(&r)?)?;
     } else {
         out.text(crate::pipeline::eval::render(&r))?;
+    }
+    if crate::pipeline::interrupt::stopping() {
+        return Err(crate::error::exit(
+            crate::error::code::INTERRUPTED,
+            format!(
+                "interrupted after {} of {} episodes; the figures above are theirs",
+                r.episodes, a.episodes
+            ),
+        ));
     }
     if let Some(dir) = &a.record {
         record_eval(a, &flags, dir, out)?;

@@ -95,7 +95,7 @@ pub fn sweep_trial(a: &SweepTrialArgs, out: &Console) -> anyhow::Result<i32> {
         )));
     };
     let seed = seeds[j];
-    let tc = sw.trial_curriculum(k, &p.values, seed).map_err(bad_input)?;
+    let tc = p.curriculum(&sw, seed, &a.checkpoints)?;
     out.line(format!(
         "sweep-trial: sweep {} trial-{k}{} ({}) on {}",
         sw.name,

@@ -71,6 +71,12 @@ pub fn sweep(a: &SweepArgs, out: &Console) -> anyhow::Result<i32> {
     if a.dry_run {
         return Ok(0);
     }
+    let written = match source.output_error.take() {
+        Some(e) => Err(e),
+        // Every trial up to date: the outputs as the trials have them now.
+        None => output::write_all(&sw, &a.checkpoints, source.results()),
+    };
+    written.map_err(|e| bad_input(format!("the sweep's outputs: {e:#}")))?;
     if !source.ancestors_until_not_met.is_empty() || report.blocked().len() > 0 {
         let names = if source.ancestors_until_not_met.is_empty() {
             report.blocked()

@@ -92,7 +92,8 @@ pub fn prepare(
 }
 
 /// Evaluate for `episodes` episodes on `task` (None: the checkpoint's own), greedily in
-/// the checkpoint's action mode unless `acting` says otherwise.
+/// the checkpoint's action mode unless `acting` says otherwise; `watch` may stop it
+/// early (the report then counts the episodes that finished).
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     path: &Path,
@@ -102,6 +103,7 @@ pub fn evaluate(
     episodes: u64,
     seed: u64,
     n_envs: usize,
+    watch: &crate::agent::train::Watch,
 ) -> anyhow::Result<EvalReport> {
     let Prepared {
         task,
@@ -117,7 +119,7 @@ pub fn evaluate(
         episodes,
         threads,
         acting.epsilon,
-        None,
+        watch,
     )?;
     Ok(EvalReport {
         checkpoint: path.display().to_string(),

@@ -75,18 +75,14 @@ impl Lock {
         if !path.exists() {
             return Ok(Lock::default());
         }
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            anyhow::anyhow!(
+        let bad = |e: &dyn std::fmt::Display| {
+            crate::error::bad_input(format!(
                 "{}: unreadable lock file ({e}); move it away to rebuild every stage",
                 path.display()
-            )
-        })?;
-        serde_json::from_str(&text).map_err(|e| {
-            anyhow::anyhow!(
-                "{}: unreadable lock file ({e}); move it away to rebuild every stage",
-                path.display()
-            )
-        })
+            ))
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| bad(&e))?;
+        serde_json::from_str(&text).map_err(|e| bad(&e))
     }
 
     /// Record one stage's entry: under the file lock, re-read the lock, insert the entry,

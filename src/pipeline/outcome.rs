@@ -13,6 +13,8 @@ pub enum RunOutcome {
     Blocked(String),
     /// Why, with the job and its log for a job.
     Failed(String),
+    /// The stage run found an input the user can fix (a damaged state file): why.
+    Refused(String),
     Interrupted,
     /// Submitted, or found queued or running, and not followed (a detached run).
     Submitted(String),
@@ -62,7 +64,7 @@ impl Report {
         self.runs
             .iter()
             .filter_map(|(_, o, _)| match o {
-                RunOutcome::Failed(why) => Some(why.clone()),
+                RunOutcome::Failed(why) | RunOutcome::Refused(why) => Some(why.clone()),
                 _ => None,
             })
             .collect()
@@ -79,6 +81,13 @@ impl Report {
     pub fn error(&self, keep_going: bool, resume: &str) -> Option<anyhow::Error> {
         // A failure first: it stops the runs beside it, which end interrupted.
         let failed = self.failed();
+        let refused_only = self
+            .runs
+            .iter()
+            .all(|(_, o, _)| !matches!(o, RunOutcome::Failed(_)));
+        if !failed.is_empty() && refused_only {
+            return Some(exit(code::BAD_INPUT, failed.join("\n")));
+        }
         if !failed.is_empty() {
             let finished = self.trained();
             return Some(match (failed.len(), self.jobs) {

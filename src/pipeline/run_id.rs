@@ -37,6 +37,29 @@ impl RunId {
         }
     }
 
+    /// The run whose folder is `dir` (what `dir()` gives; None for anything else).
+    pub fn from_dir(dir: Option<&str>) -> Option<RunId> {
+        let Some(d) = dir else {
+            return Some(RunId::default());
+        };
+        let seed = |s: &str| s.strip_prefix("seed-").and_then(|n| n.parse().ok());
+        let parts: Vec<&str> = d.split('/').collect();
+        match parts.as_slice() {
+            [s] => Some(RunId::seed(seed(s)?)),
+            ["sweeps", sweep, t, rest @ ..] if rest.len() <= 1 => Some(RunId {
+                seed: match rest {
+                    [s] => Some(seed(s)?),
+                    _ => None,
+                },
+                trial: Some(Trial {
+                    sweep: sweep.to_string(),
+                    index: t.strip_prefix("trial-")?.parse().ok()?,
+                }),
+            }),
+            _ => None,
+        }
+    }
+
     /// How the run is shown: `seed-3`, `trial-2`, `trial-2/seed-3` (None: the only run).
     pub fn label(&self) -> Option<String> {
         let seed = self.seed.map(|s| format!("seed-{s}"));
@@ -66,5 +89,44 @@ pub struct RunKey {
 impl fmt::Display for RunKey {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{}", self.run.name(&self.stage))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_run_is_found_again_from_its_folder() {
+        let t = Trial {
+            sweep: "lr".into(),
+            index: 3,
+        };
+        for run in [
+            RunId::default(),
+            RunId::seed(7),
+            RunId {
+                seed: None,
+                trial: Some(t.clone()),
+            },
+            RunId {
+                seed: Some(2),
+                trial: Some(t),
+            },
+        ] {
+            assert_eq!(RunId::from_dir(run.dir().as_deref()), Some(run.clone()));
+        }
+        assert_eq!(
+            RunId {
+                seed: Some(2),
+                trial: Some(Trial {
+                    sweep: "lr".into(),
+                    index: 3
+                })
+            }
+            .name("tuned"),
+            "trial-3/seed-2/tuned"
+        );
+        assert_eq!(RunId::from_dir(Some("elsewhere")), None);
     }
 }

@@ -657,6 +657,12 @@ impl Scheduler<'_> {
                     r.sr.name()
                 )))
             }
+            TaskState::Refused(why) => {
+                return Ok(RunOutcome::Refused(format!(
+                    "stage `{}`: {why}",
+                    r.sr.name()
+                )))
+            }
             _ => {}
         }
         let lock = Lock::load(&r.sr.lock_path())?;

@@ -43,9 +43,7 @@ fn seed_value(obj: Objective, r: &crate::report::SeedResult) -> Option<f64> {
 pub fn collect_one(sw: &Sweep, root: &Path, p: &Proposal) -> anyhow::Result<TrialResult> {
     let mut seeds = Vec::new();
     for seed in sw.seed_list() {
-        let tc = sw
-            .trial_curriculum(p.trial, &p.values, seed)
-            .map_err(crate::error::bad_input)?;
+        let tc = p.curriculum(sw, seed, root)?;
         let row = match crate::report::seed_result(&tc, root, &sw.stage)? {
             Some(r) => SeedRow {
                 seed: seed.unwrap_or(tc.seed),

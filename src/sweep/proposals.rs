@@ -18,6 +18,27 @@ pub struct Proposal {
 }
 
 impl Proposal {
+    /// This trial's curriculum for one seed. Values no stage can take (a hand-edited
+    /// proposals.json) are an error naming the file and the trial, not a line of the
+    /// derived curriculum.
+    pub fn curriculum(
+        &self,
+        sw: &Sweep,
+        seed: Option<u64>,
+        root: &Path,
+    ) -> anyhow::Result<crate::pipeline::spec::Curriculum> {
+        sw.trial_curriculum(self.trial, &self.values, seed)
+            .map_err(|mut e| {
+                e.line = None;
+                crate::error::bad_input(format!(
+                    "{}: trial-{}'s values ({}) do not make a valid stage: {e}",
+                    Proposals::path(sw, root).display(),
+                    self.trial,
+                    sw.space.show(&self.values)
+                ))
+            })
+    }
+
     /// `trial-k: params  (how it was proposed)`, as the drivers print it.
     pub fn line(&self, sw: &Sweep) -> String {
         let how = if self.how.is_empty() {
@@ -41,7 +62,7 @@ pub struct Proposals {
 }
 
 impl Proposals {
-    fn path(sw: &Sweep, root: &Path) -> PathBuf {
+    pub fn path(sw: &Sweep, root: &Path) -> PathBuf {
         sw.dir(root).join("proposals.json")
     }
     /// The recorded proposals if they were made for this space, method and seed.
@@ -163,7 +184,7 @@ pub fn propose_trial(
 
 /// `--dry-run`: every trial's values (recorded, or as the sampler would propose them),
 /// each trial's curriculum derived (so validated); nothing is written.
-pub fn list_trials(sw: &Sweep, props: &Proposals) -> anyhow::Result<String> {
+pub fn list_trials(sw: &Sweep, props: &Proposals, root: &Path) -> anyhow::Result<String> {
     let mut s = sw.sampler();
     let mut text = String::from("trials:\n");
     for k in 0..sw.trials {
@@ -188,8 +209,7 @@ pub fn list_trials(sw: &Sweep, props: &Proposals) -> anyhow::Result<String> {
         };
         // Each trial's curriculum is derived (and so validated) here.
         for seed in sw.seed_list() {
-            sw.trial_curriculum(k, &p.values, seed)
-                .map_err(crate::error::bad_input)?;
+            p.curriculum(sw, seed, root)?;
         }
         text.push_str(&format!("  trial-{k:<4} {}\n", sw.space.show(&p.values)));
     }

@@ -38,6 +38,9 @@ pub struct SweepSource<'a> {
     pub ancestors_until_not_met: Vec<String>,
     /// Trials whose stage ran now.
     pub trained: BTreeSet<usize>,
+    /// The outputs (trials.csv, best.yaml, sweep.svg) could not be written: the runs
+    /// still going were stopped, resumable, and the sweep ends with this error.
+    pub output_error: Option<anyhow::Error>,
     started: bool,
     exhausted: bool,
     _guard: Option<RunGuard>,
@@ -75,6 +78,7 @@ impl<'a> SweepSource<'a> {
             ancestors_failed: false,
             ancestors_until_not_met: Vec::new(),
             trained: BTreeSet::new(),
+            output_error: None,
             started: false,
             exhausted: false,
             _guard: guard,
@@ -134,7 +138,16 @@ impl<'a> SweepSource<'a> {
         for (j, &seed) in seeds.iter().enumerate() {
             let cur = sw
                 .trial_curriculum(p.trial, &p.values, seed)
-                .map_err(crate::error::bad_input)?;
+                .map_err(|mut e| {
+                    // The line is one of a derived file, not of any the user has.
+                    e.line = None;
+                    crate::error::bad_input(format!(
+                        "{}: trial-{}'s values ({}) do not make a valid stage: {e}",
+                        sw.dir(&self.root).join("proposals.json").display(),
+                        p.trial,
+                        sw.space.show(&p.values)
+                    ))
+                })?;
             let from = RunId {
                 seed: cur.run.seed,
                 trial: None,
@@ -261,7 +274,7 @@ impl Source for SweepSource<'_> {
                 // prints as it plans what this returns), or now if there is none.
                 if out.is_empty() {
                     self.exhausted = true;
-                    console.text(proposals::list_trials(sw, &self.props)?)?;
+                    console.text(proposals::list_trials(sw, &self.props, &self.root)?)?;
                 }
                 return Ok(out);
             }
@@ -284,7 +297,7 @@ impl Source for SweepSource<'_> {
         if self.dry_run {
             if !self.exhausted {
                 self.exhausted = true;
-                console.text(proposals::list_trials(sw, &self.props)?)?;
+                console.text(proposals::list_trials(sw, &self.props, &self.root)?)?;
             }
             return Ok(Vec::new());
         }
@@ -299,7 +312,7 @@ impl Source for SweepSource<'_> {
                     self.ancestors_failed = true;
                     self.ancestors_until_not_met.push(key.to_string());
                 }
-                RunOutcome::Failed(_) => self.ancestors_failed = true,
+                RunOutcome::Failed(_) | RunOutcome::Refused(_) => self.ancestors_failed = true,
                 _ => {}
             }
             return Ok(());
@@ -308,7 +321,7 @@ impl Source for SweepSource<'_> {
             RunOutcome::Trained(_) => {
                 self.trained.insert(trial);
             }
-            RunOutcome::Failed(_) => {
+            RunOutcome::Failed(_) | RunOutcome::Refused(_) => {
                 self.failed.insert(trial);
             }
             _ => {}
@@ -320,7 +333,9 @@ impl Source for SweepSource<'_> {
         }
         self.results = output::collect(self.sw, &self.root, &self.props)?;
         if let Err(e) = output::write_all(self.sw, &self.root, &self.results) {
-            console.line(format!("could not write the sweep's outputs: {e:#}"))?;
+            crate::pipeline::interrupt::stop();
+            self.exhausted = true;
+            self.output_error.get_or_insert(e);
         }
         self.report_trial(trial, console)
     }
@@ -408,10 +423,7 @@ pub fn status(
     let mut trials = Vec::new();
     for p in &props.trials {
         for seed in sw.seed_list() {
-            trials.push(
-                sw.trial_curriculum(p.trial, &p.values, seed)
-                    .map_err(crate::error::bad_input)?,
-            );
+            trials.push(p.curriculum(sw, seed, root)?);
         }
     }
     if !trials.is_empty() {

@@ -180,14 +180,14 @@ impl Registry {
         if !path.exists() {
             return Ok(Registry::default());
         }
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        serde_json::from_str(&text).map_err(|e| {
-            anyhow::anyhow!(
+        let bad = |e: &dyn std::fmt::Display| {
+            crate::error::bad_input(format!(
                 "{}: unreadable job registry ({e}); move it away (jobs it lists are then forgotten)",
                 path.display()
-            )
-        })
+            ))
+        };
+        let text = std::fs::read_to_string(&path).map_err(|e| bad(&e))?;
+        serde_json::from_str(&text).map_err(|e| bad(&e))
     }
 
     fn save(&self, dir: &Path) -> anyhow::Result<()> {
@@ -585,20 +585,11 @@ pub fn live_slurm_jobs(jobs_dir: &Path) -> Vec<String> {
                     .is_some_and(TaskState::live)
         })
         .map(|((stage, sd), (r, t))| {
-            let shown = match sd.as_deref().map(shown_dir) {
-                Some(d) => format!("{d}/{stage}"),
-                None => stage.clone(),
+            let shown = match crate::pipeline::run_id::RunId::from_dir(sd.as_deref()) {
+                Some(run) => run.name(stage),
+                None => format!("{}/{stage}", sd.as_deref().unwrap_or_default()),
             };
             format!("{shown} (job {})", task_id(&(r.id.clone(), t.index)))
         })
         .collect()
-}
-
-/// A registry's run folder as a run label: `seed-1`; `trial-3/seed-1` for
-/// `sweeps/<sweep>/trial-3/seed-1`.
-fn shown_dir(d: &str) -> &str {
-    match d.strip_prefix("sweeps/") {
-        Some(rest) => rest.split_once('/').map_or(rest, |(_, r)| r),
-        None => d,
-    }
 }

@@ -88,6 +88,8 @@ pub enum TaskState {
     /// Ended badly: the executor's words for how (`FAILED exit 1:0`, `TIMEOUT`), or the
     /// error of a stage run in this process.
     Failed(String),
+    /// Refused by the stage run in this process: an input the user can fix (exit 2).
+    Refused(String),
     /// Cancelled: by a failed dependency, or by hand.
     Cancelled(String),
     /// The executor no longer knows the job (purged from Slurm's memory, or another
@@ -107,6 +109,7 @@ impl TaskState {
             TaskState::Finished(o) => o.name().into(),
             TaskState::Interrupted => "interrupted".into(),
             TaskState::Failed(w) => format!("failed ({w})"),
+            TaskState::Refused(w) => format!("refused ({w})"),
             TaskState::Cancelled(w) => format!("cancelled ({w})"),
             TaskState::Unknown => "unknown to the executor".into(),
         }

@@ -67,13 +67,18 @@ impl Executor for Threads {
                     let state = match r {
                         Ok(Ok(StageResult::Finished(o))) => TaskState::Finished(o),
                         Ok(Ok(StageResult::Interrupted)) => TaskState::Interrupted,
+                        Ok(Err(e))
+                            if crate::error::code_of(&e) == crate::error::code::BAD_INPUT =>
+                        {
+                            TaskState::Refused(format!("{e:#}"))
+                        }
                         Ok(Err(e)) => TaskState::Failed(format!("{e:#}")),
                         Err(p) => TaskState::Failed(format!(
                             "panicked: {}",
                             interrupt::panic_message(&*p)
                         )),
                     };
-                    if matches!(state, TaskState::Failed(_)) {
+                    if matches!(state, TaskState::Failed(_) | TaskState::Refused(_)) {
                         // The runs still going write their `latest` and stop, as after Ctrl-C.
                         interrupt::stop();
                     }

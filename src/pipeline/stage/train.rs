@@ -127,8 +127,18 @@ impl<'a> Training<'a> {
         } = resume::start(sr, dir, &layout, cfg, console)?;
         let metrics_path = dir.join("metrics.csv");
         let best_path = dir.join("best.safetensors");
-        // Metrics continue from the resume point (rows after it were never checkpointed).
-        let rows = crate::metrics::truncate_csv(&metrics_path, first_episode)?;
+        // Metrics continue from the resume point (rows after it were never checkpointed),
+        // from a file that agrees with the checkpoint.
+        let rows = if resume {
+            crate::metrics::resume_rows(&metrics_path, first_episode).map_err(|why| {
+                crate::error::bad_input(format!(
+                    "{}: {why}; it does not agree with latest.safetensors (episode {first_episode}). Move the stage's folder away, or rerun the stage with --force",
+                    metrics_path.display()
+                ))
+            })?
+        } else {
+            crate::metrics::truncate_csv(&metrics_path, 0)?
+        };
         // The best checkpoint a resumed run left.
         let best = if resume && best_path.exists() {
             crate::checkpoint::Checkpoint::load(&best_path)
