@@ -1245,7 +1245,8 @@ fn render_error(e: crate::render::RenderError) -> anyhow::Error {
         | R::Output { .. }
         | R::NoFfmpeg
         | R::BadSize(_)
-        | R::BadCamera(_) => bad_input(e),
+        | R::BadCamera(_)
+        | R::TooMuchWork(_) => bad_input(e),
         e => anyhow::Error::new(e),
     }
 }

@@ -2,7 +2,7 @@
 use crate::agent::train::EpisodeMetrics;
 use std::collections::VecDeque;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 pub const CSV_HEADER: &str = "episode,env,total_reward,success,length,mean_max_q,epsilon,mean_loss,steps,updates,unstable,success_rate,greedy_success";
 
@@ -161,32 +161,67 @@ pub fn first_reaching(rows: &[Row], level: f64, window: usize) -> Option<u64> {
     None
 }
 
-/// [`plot_curve`] to a temp file in the same folder, then renamed: a full disk or a
-/// crash never leaves a half-written `curve.svg`.
-pub fn plot_curve_atomic(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    let r = plot_curve(rows, title, &tmp).and_then(|_| {
-        let bytes = std::fs::read(&tmp)?;
-        crate::checkpoint::write_atomic(path, &bytes, true)?;
-        Ok(())
-    });
-    let _ = std::fs::remove_file(&tmp);
-    r
+/// Why a plot could not be written; the message names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    #[error("{}: cannot draw the plot: {message}", path.display())]
+    Draw { path: PathBuf, message: String },
+    #[error(transparent)]
+    Write(#[from] crate::checkpoint::WriteError),
+}
+
+/// The drawing area an SVG plot is drawn on.
+pub type SvgArea<'a> =
+    plotters::drawing::DrawingArea<plotters::backend::SVGBackend<'a>, plotters::coord::Shift>;
+
+/// A drawing step's error (plotters' error types differ per call).
+pub type DrawResult = Result<(), Box<dyn std::error::Error>>;
+
+/// Draw an SVG of `size` pixels in memory with `draw`, then write it to `path` through
+/// [`crate::checkpoint::AtomicFile`]: a full disk, a folder or a device in its place, or
+/// a read-only folder gives an error naming `path`, and never a partial file there.
+pub fn write_svg(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&SvgArea) -> DrawResult,
+) -> Result<(), PlotError> {
+    use plotters::prelude::*;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        let drawn = draw(&root).and_then(|_| Ok(root.present()?));
+        drawn.map_err(|e| PlotError::Draw {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+    }
+    crate::checkpoint::write_file_atomic(path, true, |f| {
+        f.write_all(svg.as_bytes())
+            .map_err(|e| crate::checkpoint::WriteError::Io {
+                path: path.to_path_buf(),
+                message: format!("writing it: {e}"),
+            })
+    })?;
+    Ok(())
+}
+
+/// [`plot_curve`]: the name the runner calls it by (the write is atomic either way).
+pub fn plot_curve_atomic(rows: &[Row], title: &str, path: &Path) -> Result<(), PlotError> {
+    plot_curve(rows, title, path)
 }
 
 /// Learning curve: success-rate moving average, episode reward and mean max-Q against
-/// episode, as an SVG (no fonts needed).
-pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> {
+/// episode, as an SVG (no fonts needed), written atomically.
+pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> Result<(), PlotError> {
+    write_svg(path, (900, 720), |root| draw_curve(rows, title, root))
+}
+
+fn draw_curve(rows: &[Row], title: &str, root: &SvgArea) -> DrawResult {
     use plotters::prelude::*;
     // Several envs finish episodes slightly out of order; plot in episode order.
     let mut sorted = rows.to_vec();
     sorted.sort_by_key(|r| r.metrics.episode);
     let rows = &sorted[..];
-    let root = SVGBackend::new(path, (900, 720)).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(title, ("sans-serif", 20))?;
     let panels = root.split_evenly((3, 1));
@@ -276,6 +311,5 @@ pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> 
             }
         }
     }
-    root.present()?;
     Ok(())
 }

@@ -1,12 +1,16 @@
 //! Writing frames: animated GIF (`gif`), animated PNG and a PNG contact sheet (`png`), MP4
 //! through ffmpeg.
-//! The output file is created when the sink is opened, so an unwritable path fails
-//! before anything is rendered.
+//!
+//! Every output goes through [`AtomicFile`]: frames are written to a temp file next to
+//! `--out` (created when the sink is opened, so an unwritable path fails before anything
+//! is rendered) and renamed over `--out` only when the file is whole. A full disk, an
+//! encoder error, ffmpeg failing or an interrupted render leaves nothing under `--out`.
 use super::RenderError;
+use crate::checkpoint::{AtomicFile, WriteError};
 use crate::mujoco::RgbImage;
-use std::fs::File;
-use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::io::{Read, Write};
+use std::os::unix::net::UnixStream;
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 
 /// What `--out`'s extension asks for.
@@ -47,11 +51,18 @@ pub const APNG_MAX_FRAMES: usize = 1000;
 pub const SHEET_TILES: usize = 12;
 const SHEET_COLUMNS: usize = 4;
 
-fn create(path: &Path) -> Result<File, RenderError> {
-    File::create(path).map_err(|e| RenderError::Output {
-        path: path.to_path_buf(),
-        message: format!("cannot create it: {e}"),
-    })
+/// Memory a contact sheet's candidate frames may take (half-size frames are kept until
+/// the recording ends, since the tiles spread over all of it): past this, every other
+/// kept frame is dropped, and the tiles are spread over the frames kept.
+pub const SHEET_MEMORY: usize = 256 << 20;
+
+impl From<WriteError> for RenderError {
+    fn from(e: WriteError) -> RenderError {
+        RenderError::Output {
+            path: e.path().to_path_buf(),
+            message: e.reason(),
+        }
+    }
 }
 
 fn io_err(path: &Path, e: impl std::fmt::Display) -> RenderError {
@@ -61,204 +72,338 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> RenderError {
     }
 }
 
+/// Candidate frames of a contact sheet: every `stride`-th frame (the stride doubles when
+/// they would take more than SHEET_MEMORY), and always the latest.
+pub struct SheetFrames {
+    kept: Vec<RgbImage>,
+    latest: Option<RgbImage>,
+    seen: usize,
+    stride: usize,
+    cap: usize,
+}
+
+impl SheetFrames {
+    fn new() -> SheetFrames {
+        SheetFrames {
+            kept: Vec::new(),
+            latest: None,
+            seen: 0,
+            stride: 1,
+            cap: 0,
+        }
+    }
+
+    fn push(&mut self, img: RgbImage) {
+        if self.cap == 0 {
+            let bytes = img.data.len().max(1);
+            self.cap = (SHEET_MEMORY / bytes).clamp(2 * SHEET_TILES, 1 << 16);
+        }
+        if let Some(prev) = self.latest.take() {
+            if (self.seen - 1).is_multiple_of(self.stride) {
+                self.kept.push(prev);
+            }
+        }
+        if self.kept.len() >= self.cap {
+            // Keep frames 0, 2s, 4s, ...: the stride doubles.
+            self.kept = std::mem::take(&mut self.kept)
+                .into_iter()
+                .step_by(2)
+                .collect();
+            self.stride *= 2;
+        }
+        self.latest = Some(img);
+        self.seen += 1;
+    }
+
+    /// The candidates in order, the latest last.
+    fn into_frames(self) -> Vec<RgbImage> {
+        let mut v = self.kept;
+        v.extend(self.latest);
+        v
+    }
+}
+
 /// Where frames go, one at a time.
 pub enum Sink {
     Gif {
-        path: PathBuf,
-        encoder: gif::Encoder<BufWriter<File>>,
+        encoder: gif::Encoder<AtomicFile>,
         delay: u16,
     },
     Png {
-        path: PathBuf,
-        file: Option<File>,
-        /// Every frame, at half size (a sheet shows at most SHEET_TILES of them).
-        frames: Vec<RgbImage>,
+        file: AtomicFile,
+        /// Frames at half size (a sheet shows at most SHEET_TILES of them).
+        frames: SheetFrames,
     },
     Apng {
-        path: PathBuf,
-        file: Option<File>,
+        file: AtomicFile,
         /// Every frame, and whether it is held (an episode's last).
         frames: Vec<(RgbImage, bool)>,
         /// Frame delay in ms.
         delay: u16,
     },
-    Mp4 {
-        path: PathBuf,
-        child: Child,
-    },
+    Mp4(Ffmpeg),
+}
+
+/// ffmpeg encoding raw frames from a socket into the temp file of `--out`.
+///
+/// Frames go through a socket pair, not a pipe: a write to a socket whose reader has
+/// gone is sent with MSG_NOSIGNAL (Rust >= 1.90), so ffmpeg stopping early (a full
+/// disk, a bad option) is an EPIPE error here, reported with ffmpeg's own message,
+/// whatever the process does on SIGPIPE (`render` takes the default action, which
+/// would kill it on a pipe).
+pub struct Ffmpeg {
+    /// Taken when the video is committed.
+    file: Option<AtomicFile>,
+    child: Child,
+    frames: Option<UnixStream>,
+    stderr: Option<std::thread::JoinHandle<String>>,
+}
+
+impl Ffmpeg {
+    fn start(file: AtomicFile, width: u32, height: u32, fps: f64) -> Result<Ffmpeg, RenderError> {
+        let path = file.path().to_path_buf();
+        let (ours, theirs) =
+            UnixStream::pair().map_err(|e| io_err(&path, format!("cannot start ffmpeg: {e}")))?;
+        let mut child = Command::new("ffmpeg")
+            .args([
+                // Exit non-zero on any error (without it, a trailer that does not fit
+                // on the disk is reported but the exit status is 0).
+                "-xerror",
+                "-y",
+                "-nostdin",
+                "-loglevel",
+                "error",
+                "-f",
+                "rawvideo",
+                "-pix_fmt",
+                "rgb24",
+            ])
+            .args(["-s", &format!("{width}x{height}")])
+            .args(["-r", &format!("{fps}")])
+            .args([
+                "-i", "pipe:0", "-an", "-c:v", "libx264", "-pix_fmt", "yuv420p",
+            ])
+            // yuv420p needs even sides.
+            .args(["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"])
+            // The temp file's name does not end in .mp4: name the container.
+            .args(["-f", "mp4"])
+            .arg(file.temp_path())
+            .stdin(Stdio::from(std::os::fd::OwnedFd::from(theirs)))
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| {
+                if e.kind() == std::io::ErrorKind::NotFound {
+                    RenderError::NoFfmpeg
+                } else {
+                    io_err(&path, format!("cannot start ffmpeg: {e}"))
+                }
+            })?;
+        let stderr = child.stderr.take().map(|mut err| {
+            std::thread::spawn(move || {
+                let mut s = String::new();
+                let _ = err.read_to_string(&mut s);
+                s
+            })
+        });
+        Ok(Ffmpeg {
+            file: Some(file),
+            child,
+            frames: Some(ours),
+            stderr,
+        })
+    }
+
+    fn path(&self) -> &Path {
+        self.file.as_ref().expect("until finished").path()
+    }
+
+    fn push(&mut self, img: &RgbImage) -> Result<(), RenderError> {
+        let sock = self.frames.as_mut().expect("open until finished");
+        if let Err(e) = sock.write_all(&img.data) {
+            // ffmpeg has stopped reading: say why it stopped.
+            let (status, said) = self.stop();
+            let status = status.map(|s| s.to_string()).unwrap_or_else(|e| e);
+            return Err(io_err(
+                self.path(),
+                format!("ffmpeg stopped early ({status}{said}); writing frames to it: {e}"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Close the frames and wait for ffmpeg: its exit status and what it printed
+    /// (`: LINE; LINE`, or nothing; at `-loglevel error` it prints only errors).
+    fn stop(&mut self) -> (Result<std::process::ExitStatus, String>, String) {
+        drop(self.frames.take());
+        let status = self
+            .child
+            .wait()
+            .map_err(|e| format!("cannot wait for ffmpeg: {e}"));
+        let said = self
+            .stderr
+            .take()
+            .and_then(|h| h.join().ok())
+            .map(|s| {
+                let lines: Vec<&str> = s.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+                lines[lines.len().saturating_sub(3)..].join("; ")
+            })
+            .filter(|s| !s.is_empty())
+            .map(|s| format!(": {s}"))
+            .unwrap_or_default();
+        (status, said)
+    }
+
+    fn finish(mut self) -> Result<(), RenderError> {
+        let (status, said) = self.stop();
+        let status = status.map_err(|e| io_err(self.path(), e))?;
+        // An error printed with a zero exit status is still an error.
+        if !status.success() || !said.is_empty() {
+            return Err(io_err(
+                self.path(),
+                format!("ffmpeg failed ({status}{said})"),
+            ));
+        }
+        let file = self.file.take().expect("until finished");
+        Ok(file.commit_external()?)
+    }
+}
+
+impl Drop for Ffmpeg {
+    fn drop(&mut self) {
+        // An unfinished video (an error elsewhere, Ctrl-C): stop ffmpeg; the temp file
+        // goes with `file`.
+        if self.frames.is_some() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
 }
 
 impl Sink {
     /// Open `path` for frames of `width x height` at `fps`.
     pub fn open(path: &Path, width: u32, height: u32, fps: f64) -> Result<Sink, RenderError> {
-        let path_buf = path.to_path_buf();
-        Ok(match Format::from_path(path)? {
+        let format = Format::from_path(path)?;
+        let file = AtomicFile::create(path, true)?;
+        Ok(match format {
             Format::Gif => {
-                let file = create(path)?;
-                let mut encoder =
-                    gif::Encoder::new(BufWriter::new(file), width as u16, height as u16, &[])
-                        .map_err(|e| io_err(path, e))?;
+                let mut encoder = gif::Encoder::new(file, width as u16, height as u16, &[])
+                    .map_err(|e| io_err(path, e))?;
                 encoder
                     .set_repeat(gif::Repeat::Infinite)
                     .map_err(|e| io_err(path, e))?;
                 Sink::Gif {
-                    path: path_buf,
                     encoder,
                     // GIF delays are in 1/100 s.
                     delay: (100.0 / fps).round().clamp(1.0, 65535.0) as u16,
                 }
             }
             Format::Png => Sink::Png {
-                path: path_buf,
-                file: Some(create(path)?),
-                frames: Vec::new(),
+                file,
+                frames: SheetFrames::new(),
             },
             Format::Apng => Sink::Apng {
-                path: path_buf,
-                file: Some(create(path)?),
+                file,
                 frames: Vec::new(),
                 delay: (1000.0 / fps).round().clamp(1.0, 65535.0) as u16,
             },
-            Format::Mp4 => {
-                // Create the file first: an unwritable path is reported as such, not as an
-                // ffmpeg failure.
-                drop(create(path)?);
-                let child = Command::new("ffmpeg")
-                    .args([
-                        "-y",
-                        "-loglevel",
-                        "error",
-                        "-f",
-                        "rawvideo",
-                        "-pix_fmt",
-                        "rgb24",
-                    ])
-                    .args(["-s", &format!("{width}x{height}")])
-                    .args(["-r", &format!("{fps}")])
-                    .args(["-i", "-", "-an", "-c:v", "libx264", "-pix_fmt", "yuv420p"])
-                    // yuv420p needs even sides.
-                    .args(["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"])
-                    .arg(path)
-                    .stdin(Stdio::piped())
-                    .stdout(Stdio::null())
-                    .spawn()
-                    .map_err(|e| {
-                        let _ = std::fs::remove_file(path);
-                        if e.kind() == std::io::ErrorKind::NotFound {
-                            RenderError::NoFfmpeg
-                        } else {
-                            io_err(path, format!("cannot start ffmpeg: {e}"))
-                        }
-                    })?;
-                Sink::Mp4 {
-                    path: path_buf,
-                    child,
-                }
-            }
+            Format::Mp4 => Sink::Mp4(Ffmpeg::start(file, width, height, fps)?),
         })
     }
 
     /// Add a frame; `hold` shows it longer (the last frame of an episode, in a GIF).
     pub fn push(&mut self, img: &RgbImage, hold: bool) -> Result<(), RenderError> {
         match self {
-            Sink::Gif {
-                path,
-                encoder,
-                delay,
-            } => {
+            Sink::Gif { encoder, delay } => {
                 let mut frame =
                     gif::Frame::from_rgb_speed(img.width as u16, img.height as u16, &img.data, 10);
                 frame.delay = if hold { (*delay).max(100) } else { *delay };
-                encoder.write_frame(&frame).map_err(|e| io_err(path, e))
+                let path = encoder.get_ref().path().to_path_buf();
+                encoder.write_frame(&frame).map_err(|e| io_err(&path, e))
             }
             Sink::Png { frames, .. } => {
                 frames.push(half_size(img));
                 Ok(())
             }
-            Sink::Apng { path, frames, .. } => {
+            Sink::Apng { file, frames, .. } => {
                 if frames.len() >= APNG_MAX_FRAMES {
                     return Err(io_err(
-                        path,
+                        file.path(),
                         format!("an .apng holds at most {APNG_MAX_FRAMES} frames: render fewer (a larger --every, fewer --episodes) or use .gif or .mp4"),
                     ));
                 }
                 frames.push((img.clone(), hold));
                 Ok(())
             }
-            Sink::Mp4 { path, child } => child
-                .stdin
-                .as_mut()
-                .expect("piped")
-                .write_all(&img.data)
-                .map_err(|e| io_err(path, format!("writing to ffmpeg: {e}"))),
+            Sink::Mp4(ff) => ff.push(img),
         }
     }
 
-    /// Finish the file.
+    /// Finish the file: it appears under its name only now, whole.
     pub fn finish(self) -> Result<(), RenderError> {
         match self {
-            Sink::Gif { path, encoder, .. } => {
-                let mut w = encoder.into_inner().map_err(|e| io_err(&path, e))?;
-                w.flush().map_err(|e| io_err(&path, e))
+            Sink::Gif { encoder, .. } => {
+                let path = encoder.get_ref().path().to_path_buf();
+                let file = encoder.into_inner().map_err(|e| io_err(&path, e))?;
+                Ok(file.commit()?)
             }
-            Sink::Png { path, file, frames } => {
-                let sheet = contact_sheet(&frames, SHEET_TILES, SHEET_COLUMNS);
-                write_png(file.expect("opened"), &path, &sheet)
+            Sink::Png { mut file, frames } => {
+                let sheet = contact_sheet(&frames.into_frames(), SHEET_TILES, SHEET_COLUMNS);
+                write_png(&mut file, &sheet)?;
+                Ok(file.commit()?)
             }
             Sink::Apng {
-                path,
-                file,
+                mut file,
                 frames,
                 delay,
-            } => write_apng(file.expect("opened"), &path, &frames, delay),
-            Sink::Mp4 { path, mut child } => {
-                drop(child.stdin.take());
-                let status = child.wait().map_err(|e| io_err(&path, e))?;
-                if !status.success() {
-                    return Err(io_err(&path, format!("ffmpeg failed ({status})")));
-                }
-                Ok(())
+            } => {
+                write_apng(&mut file, &frames, delay)?;
+                Ok(file.commit()?)
             }
+            Sink::Mp4(ff) => ff.finish(),
         }
     }
 }
 
 /// Write `frames` as an animated PNG, `delay` ms each (a held frame at least 1 s), looping.
 fn write_apng(
-    file: File,
-    path: &Path,
+    file: &mut AtomicFile,
     frames: &[(RgbImage, bool)],
     delay: u16,
 ) -> Result<(), RenderError> {
+    let path = file.path().to_path_buf();
     let Some((first, _)) = frames.first() else {
-        return Err(io_err(path, "no frames to write"));
+        return Err(io_err(&path, "no frames to write"));
     };
-    let mut enc = png::Encoder::new(BufWriter::new(file), first.width, first.height);
+    let mut enc = png::Encoder::new(file, first.width, first.height);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
     enc.set_animated(frames.len() as u32, 0)
-        .map_err(|e| io_err(path, e))?;
-    let mut w = enc.write_header().map_err(|e| io_err(path, e))?;
+        .map_err(|e| io_err(&path, e))?;
+    let mut w = enc.write_header().map_err(|e| io_err(&path, e))?;
     for (img, hold) in frames {
         let ms = if *hold { delay.max(1000) } else { delay };
-        w.set_frame_delay(ms, 1000).map_err(|e| io_err(path, e))?;
-        w.write_image_data(&img.data).map_err(|e| io_err(path, e))?;
+        w.set_frame_delay(ms, 1000).map_err(|e| io_err(&path, e))?;
+        w.write_image_data(&img.data)
+            .map_err(|e| io_err(&path, e))?;
     }
-    w.finish().map_err(|e| io_err(path, e))
+    w.finish().map_err(|e| io_err(&path, e))
 }
 
-/// Write one image as a PNG file.
+/// Write one image as a PNG file (atomically).
 pub fn save_png(path: &Path, img: &RgbImage) -> Result<(), RenderError> {
-    write_png(create(path)?, path, img)
+    crate::checkpoint::write_file_atomic(path, true, |f| write_png(f, img))
 }
 
-fn write_png(file: File, path: &Path, img: &RgbImage) -> Result<(), RenderError> {
-    let mut enc = png::Encoder::new(BufWriter::new(file), img.width, img.height);
+fn write_png(file: &mut AtomicFile, img: &RgbImage) -> Result<(), RenderError> {
+    let path = file.path().to_path_buf();
+    let mut enc = png::Encoder::new(file, img.width, img.height);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
-    let mut w = enc.write_header().map_err(|e| io_err(path, e))?;
-    w.write_image_data(&img.data).map_err(|e| io_err(path, e))?;
-    w.finish().map_err(|e| io_err(path, e))
+    let mut w = enc.write_header().map_err(|e| io_err(&path, e))?;
+    w.write_image_data(&img.data)
+        .map_err(|e| io_err(&path, e))?;
+    w.finish().map_err(|e| io_err(&path, e))
 }
 
 /// Half the size (2x2 box filter); images narrower than 2 pixels are returned as they are.
@@ -357,6 +502,27 @@ mod tests {
         assert_eq!(s.pixel(0, 6), [60; 3]); // frame 6
         assert_eq!(s.pixel(6, 6), [90; 3]); // frame 9 (the last)
         assert_eq!(s.pixel(3, 0), [255; 3]); // gap
+    }
+
+    #[test]
+    fn sheet_frames_stay_bounded_and_keep_the_first_and_the_last() {
+        let mut f = SheetFrames::new();
+        f.cap = 8;
+        for v in 0..100u8 {
+            f.push(solid(1, 1, v));
+            assert!(f.kept.len() < 8, "{} kept", f.kept.len());
+        }
+        let frames: Vec<u8> = f.into_frames().iter().map(|i| i.data[0]).collect();
+        // Every 16th frame (the stride doubled from 1 four times), then the latest.
+        assert_eq!(frames, vec![0, 16, 32, 48, 64, 80, 96, 99]);
+        // Under the cap every frame is kept, in order.
+        let mut f = SheetFrames::new();
+        f.cap = 8;
+        for v in 0..5u8 {
+            f.push(solid(1, 1, v));
+        }
+        let frames: Vec<u8> = f.into_frames().iter().map(|i| i.data[0]).collect();
+        assert_eq!(frames, vec![0, 1, 2, 3, 4]);
     }
 
     #[test]

@@ -27,6 +27,9 @@ pub enum RenderError {
     BadSize(String),
     #[error("--camera `{0}`: expected front, side or top")]
     BadCamera(String),
+    /// More work than one render may ask for (see [`check_work`]).
+    #[error("{0}")]
+    TooMuchWork(String),
     #[error(transparent)]
     Env(#[from] EnvError),
     #[error(transparent)]
@@ -188,6 +191,49 @@ pub struct EpisodeRecord {
     pub frames: usize,
 }
 
+/// Most agent steps one render may simulate, over all its episodes (`--episodes` x the
+/// episode's steps, from `--steps` or the checkpoint's task). 100 episodes of the
+/// study's 500-step tasks fit twice over.
+pub const MAX_STEPS: u64 = 100_000;
+
+/// Most frames one render may draw at 640x480 over all its episodes (about 13 minutes
+/// of video at 25 fps); larger frames count for their share of pixels, so at 4096x4096
+/// about 360 frames fit. Each frame is drawn in software GL and encoded, and a GIF grows
+/// by tens of KB per frame.
+pub const MAX_FRAMES: u64 = 20_000;
+
+/// Frames one episode of `steps` agent steps gives when every `every`-th step is drawn:
+/// the first (before any step), every `every`-th step, and the last.
+pub fn frames_per_episode(steps: usize, every: usize) -> u64 {
+    let (steps, every) = (steps as u64, every.max(1) as u64);
+    1 + steps / every + (!steps.is_multiple_of(every)) as u64
+}
+
+/// Refuse a render that would simulate more than [`MAX_STEPS`] agent steps or draw more
+/// than [`MAX_FRAMES`] frames' worth of 640x480 pixels: `episodes` episodes of `steps`
+/// steps each, every `opts.every`-th drawn at `opts.size`.
+pub fn check_work(episodes: u64, steps: usize, opts: &RecordOptions) -> Result<(), RenderError> {
+    let total_steps = episodes.saturating_mul(steps as u64);
+    if total_steps > MAX_STEPS {
+        return Err(RenderError::TooMuchWork(format!(
+            "{episodes} episode(s) of {steps} steps is {total_steps} agent steps to render: at most {MAX_STEPS} (lower --steps or --episodes)"
+        )));
+    }
+    let frames = episodes.saturating_mul(frames_per_episode(steps, opts.every));
+    let pixels = opts.size.0 as u64 * opts.size.1 as u64;
+    let budget = MAX_FRAMES * 640 * 480;
+    if frames.saturating_mul(pixels) > budget {
+        return Err(RenderError::TooMuchWork(format!(
+            "{frames} frames at {}x{} ({episodes} episode(s) of {steps} steps, every {} drawn): at most {} frames at this size ({MAX_FRAMES} at 640x480); raise --every, or lower --steps, --episodes or --size",
+            opts.size.0,
+            opts.size.1,
+            opts.every,
+            budget / pixels.max(1)
+        )));
+    }
+    Ok(())
+}
+
 /// Renders greedy episodes of an agent into a sink.
 pub struct Recorder {
     renderer: Renderer,
@@ -222,7 +268,8 @@ impl Recorder {
     }
 
     /// One greedy episode of `agent` on `env` (already seeded), frames into `sink`.
-    /// `episode`/`of` only label the caption.
+    /// `episode`/`of` label the caption; `of` episodes of this task must fit
+    /// [`check_work`], or nothing is rendered.
     pub fn episode(
         &mut self,
         agent: &mut Agent,
@@ -231,10 +278,11 @@ impl Recorder {
         episode: u64,
         of: u64,
     ) -> Result<EpisodeRecord, RenderError> {
+        let steps = env.task().steps;
+        check_work(of, steps, &self.opts)?;
         let layout = agent.layout().clone();
         let mut obs = vec![0f32; layout.n_inputs()];
         env.reset(&mut obs)?;
-        let steps = env.task().steps;
         let object = env.object_label();
         let chars = (self.opts.size.0
             / (font::CELL_W * if self.opts.size.0 >= 960 { 2 } else { 1 }))
@@ -357,6 +405,37 @@ mod tests {
             .collect();
         assert_eq!(wrap(&w, 6), vec!["aaa bb", "cccc d"]);
         assert_eq!(wrap(&w, 2), vec!["aaa", "bb", "cccc", "d"]);
+    }
+
+    #[test]
+    fn render_work_is_bounded_in_steps_frames_and_pixels() {
+        let opts = |every: usize, size: (u32, u32)| RecordOptions {
+            size,
+            fps: 25.0,
+            every,
+            camera: CameraPreset::Front,
+            epsilon: 0.0,
+        };
+        // 10 steps, every 2nd drawn: the first frame and steps 2, 4, 6, 8, 10.
+        assert_eq!(frames_per_episode(10, 2), 6);
+        // 11 steps: also the last (step 11).
+        assert_eq!(frames_per_episode(11, 2), 7);
+        assert_eq!(frames_per_episode(0, 1), 1);
+        // The study's largest render: 100 episodes of 500 steps, every 2nd, 480x360.
+        assert!(check_work(100, 500, &opts(2, (480, 360))).is_ok());
+        // A day-long render is refused, in steps and in frames.
+        assert!(matches!(
+            check_work(1, 100_000_000, &opts(1000, (480, 360))),
+            Err(RenderError::TooMuchWork(m)) if m.contains("--steps")
+        ));
+        assert!(check_work(1, MAX_STEPS as usize, &opts(1000, (480, 360))).is_ok());
+        assert!(check_work(1, MAX_STEPS as usize + 1, &opts(1000, (480, 360))).is_err());
+        // 20,000 frames at 640x480 fit; one more does not.
+        assert!(check_work(1, 19_999, &opts(1, (640, 480))).is_ok());
+        assert!(check_work(1, 20_000, &opts(1, (640, 480))).is_err());
+        // Large frames count for their pixels.
+        assert!(check_work(1, 500, &opts(1, (4096, 4096))).is_err());
+        assert!(check_work(1, 300, &opts(1, (4096, 4096))).is_ok());
     }
 
     #[test]

@@ -7,6 +7,8 @@
 //! and the probability of improvement between two stages.
 pub mod stats;
 
+use crate::checkpoint::WriteError;
+pub use crate::metrics::PlotError;
 use crate::pipeline::lock::{Lock, Outcome};
 use crate::pipeline::runner::curriculum_dir;
 use crate::pipeline::spec::{Curriculum, StageKind};
@@ -285,23 +287,34 @@ pub fn curve_band(seeds: &[SeedResult], stride: usize) -> Vec<BandPoint> {
     out
 }
 
-/// Draw IQM curves with CI bands, one per (label, band), to an SVG.
+/// Draw IQM curves with CI bands, one per (label, band), to an SVG (written atomically;
+/// its folder is created).
 pub fn plot_bands(
     bands: &[(String, Vec<BandPoint>)],
     title: &str,
     path: &Path,
-) -> anyhow::Result<()> {
-    use plotters::prelude::*;
-    if let Some(d) = path.parent() {
-        std::fs::create_dir_all(d)?;
+) -> Result<(), PlotError> {
+    if let Some(d) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(d).map_err(|e| WriteError::Io {
+            path: path.to_path_buf(),
+            message: format!("cannot create its folder: {e}"),
+        })?;
     }
-    let root = SVGBackend::new(path, (900, 480)).into_drawing_area();
+    crate::metrics::write_svg(path, (900, 480), |root| draw_bands(bands, title, root))
+}
+
+fn draw_bands(
+    bands: &[(String, Vec<BandPoint>)],
+    title: &str,
+    root: &crate::metrics::SvgArea,
+) -> crate::metrics::DrawResult {
+    use plotters::prelude::*;
     root.fill(&WHITE)?;
     let x1 = bands
         .iter()
         .flat_map(|(_, b)| b.iter().map(|p| p.0))
         .fold(1.0, f64::max);
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(root)
         .caption(title, ("sans-serif", 18))
         .margin(10)
         .x_label_area_size(30)
@@ -338,7 +351,6 @@ pub fn plot_bands(
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK.mix(0.3))
         .draw()?;
-    root.present()?;
     Ok(())
 }
 

@@ -4,7 +4,10 @@
 use super::run::{Proposal, Proposals};
 use super::space::{show_value, Dist};
 use super::spec::{Objective, Sweep};
+use crate::checkpoint::WriteError;
+use crate::metrics::{DrawResult, PlotError};
 use crate::report::stats;
+use std::io::Write;
 use std::path::Path;
 
 /// One seed of one trial.
@@ -191,25 +194,27 @@ pub fn best_yaml(sw: &Sweep, results: &[TrialResult]) -> Option<String> {
     ))
 }
 
-pub fn write_all(sw: &Sweep, root: &Path, results: &[TrialResult]) -> anyhow::Result<()> {
+/// Write trials.csv, best.yaml (once a trial has finished) and sweep.svg, each
+/// atomically; the first that cannot be written is the error, naming its path.
+pub fn write_all(sw: &Sweep, root: &Path, results: &[TrialResult]) -> Result<(), PlotError> {
     let dir = sw.dir(root);
-    std::fs::create_dir_all(&dir)?;
-    crate::checkpoint::write_atomic(
-        &dir.join("trials.csv"),
-        trials_csv(sw, results).as_bytes(),
-        true,
-    )?;
+    std::fs::create_dir_all(&dir).map_err(|e| WriteError::Io {
+        path: dir.clone(),
+        message: format!("cannot create the sweep's folder: {e}"),
+    })?;
+    let text = |path: &Path, body: &str| {
+        crate::checkpoint::write_file_atomic(path, true, |f| {
+            f.write_all(body.as_bytes()).map_err(|e| WriteError::Io {
+                path: path.to_path_buf(),
+                message: format!("writing it: {e}"),
+            })
+        })
+    };
+    text(&dir.join("trials.csv"), &trials_csv(sw, results))?;
     if let Some(b) = best_yaml(sw, results) {
-        crate::checkpoint::write_atomic(&dir.join("best.yaml"), b.as_bytes(), true)?;
+        text(&dir.join("best.yaml"), &b)?;
     }
-    let tmp = dir.join(format!(".sweep.svg.tmp-{}", std::process::id()));
-    let r = plot(sw, results, &tmp).and_then(|_| {
-        let bytes = std::fs::read(&tmp)?;
-        crate::checkpoint::write_atomic(&dir.join("sweep.svg"), &bytes, true)?;
-        Ok(())
-    });
-    let _ = std::fs::remove_file(&tmp);
-    r
+    plot(sw, results, &dir.join("sweep.svg"))
 }
 
 /// The best-so-far curve: after each finished trial (in trial order), the best
@@ -231,10 +236,16 @@ pub fn best_so_far(sw: &Sweep, results: &[TrialResult]) -> Vec<(usize, f64)> {
 
 /// sweep.svg: the objective against the trial number with the best-so-far line, then one
 /// scatter per parameter (objective against the parameter's value).
-pub fn plot(sw: &Sweep, results: &[TrialResult], path: &Path) -> anyhow::Result<()> {
+pub fn plot(sw: &Sweep, results: &[TrialResult], path: &Path) -> Result<(), PlotError> {
+    let d = sw.space.dims();
+    crate::metrics::write_svg(path, (900, 300 * (d as u32 + 1)), |root| {
+        draw(sw, results, root)
+    })
+}
+
+fn draw(sw: &Sweep, results: &[TrialResult], root: &crate::metrics::SvgArea) -> DrawResult {
     use plotters::prelude::*;
     let d = sw.space.dims();
-    let root = SVGBackend::new(path, (900, 300 * (d as u32 + 1))).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(
         &format!(
@@ -336,7 +347,6 @@ pub fn plot(sw: &Sweep, results: &[TrialResult], path: &Path) -> anyhow::Result<
             )))?;
         }
     }
-    root.present()?;
     Ok(())
 }
 
