@@ -100,6 +100,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                     checkpoints.display()
                 )));
             }
+            crate::report::write_plots(&cur, &reports, &dir).map_err(bad_input)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&reports)?);
             } else {
@@ -166,7 +167,7 @@ fn compare(
 ) -> anyhow::Result<i32> {
     let metric = crate::report::Metric::parse(metric).map_err(bad_input)?;
     let seeds = seeds_flag(seeds)?.unwrap_or_default();
-    let side = |spec: &str| -> anyhow::Result<(String, Vec<crate::report::SeedResult>)> {
+    let side = |spec: &str| -> anyhow::Result<(String, crate::report::StageReport)> {
         let (file, stage) = spec.rsplit_once(':').ok_or_else(|| {
             bad_input(format!(
                 "`{spec}`: give FILE:STAGE, e.g. curricula/x.yaml:e9"
@@ -181,20 +182,13 @@ fn compare(
         }
         let curs = crate::report::seed_curricula(&cur, &seeds)?;
         let r = crate::report::stage_report(&curs, root, stage)?;
-        Ok((format!("{}:{stage}", cur.name), r.seeds))
+        Ok((format!("{}:{stage}", cur.name), r))
     };
     let (la, ra) = side(a)?;
     let (lb, rb) = side(b)?;
-    let c = crate::report::compare(&la, &ra, &lb, &rb, metric);
+    let c = crate::report::compare(&la, &ra, &lb, &rb, metric, root).map_err(bad_input)?;
     if let Some(p) = plot {
-        crate::report::plot_bands(
-            &[
-                (la.clone(), crate::report::curve_band(&ra, 5)),
-                (lb.clone(), crate::report::curve_band(&rb, 5)),
-            ],
-            &format!("{la} vs {lb} (IQM, 95% CI)"),
-            p,
-        )?;
+        crate::report::plot_comparison(&c, &ra, &rb, p).map_err(bad_input)?;
     }
     if json {
         println!("{}", serde_json::to_string_pretty(&c)?);

@@ -106,6 +106,73 @@ pub fn read_csv(path: &Path) -> std::io::Result<Vec<Row>> {
     Ok(text.lines().skip(1).filter_map(Row::parse).collect())
 }
 
+/// Why a metrics file cannot be trusted; the message names the file and the line.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {message}", path.display())]
+pub struct CsvError {
+    pub path: PathBuf,
+    pub message: String,
+}
+
+/// Read a metrics file and check it: the header (today's, or the 12-column one written
+/// before greedy evaluations were recorded), every row, and, with `episodes = Some(n)`,
+/// episodes 0..n-1 each exactly once (in any order: envs finish out of order) and
+/// nothing else. Unlike [`read_csv`], nothing is skipped.
+pub fn read_checked(path: &Path, episodes: Option<u64>) -> Result<Vec<Row>, CsvError> {
+    let bad = |message: String| CsvError {
+        path: path.to_path_buf(),
+        message,
+    };
+    let bytes = std::fs::read(path).map_err(|e| bad(format!("cannot read it: {e}")))?;
+    let text = std::str::from_utf8(&bytes).map_err(|e| {
+        bad(format!(
+            "not a metrics file (not UTF-8 text at byte {})",
+            e.valid_up_to()
+        ))
+    })?;
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or("");
+    let old_header = CSV_HEADER.rsplit_once(',').map(|(h, _)| h).unwrap_or("");
+    if header != CSV_HEADER && header != old_header {
+        return Err(bad(format!(
+            "line 1 is not the metrics header `{CSV_HEADER}`"
+        )));
+    }
+    let mut rows = Vec::new();
+    for (i, line) in lines.enumerate() {
+        let row = Row::parse(line).ok_or_else(|| {
+            bad(format!(
+                "line {} is not a metrics row: `{}`",
+                i + 2,
+                line.chars().take(60).collect::<String>()
+            ))
+        })?;
+        rows.push(row);
+    }
+    if let Some(n) = episodes {
+        let mut seen = vec![false; n.min(1 << 32) as usize];
+        for r in &rows {
+            let e = r.metrics.episode;
+            match seen.get_mut(e as usize) {
+                Some(s) if *s => return Err(bad(format!("episode {e} appears twice"))),
+                Some(s) => *s = true,
+                None => {
+                    return Err(bad(format!(
+                        "episode {e} is past the {n} episodes the run recorded"
+                    )))
+                }
+            }
+        }
+        if let Some(e) = seen.iter().position(|s| !s) {
+            let missing = seen.iter().filter(|s| !**s).count();
+            return Err(bad(format!(
+                "{missing} of the {n} episodes the run recorded are missing (the first: episode {e})"
+            )));
+        }
+    }
+    Ok(rows)
+}
+
 /// Rewrite a metrics file keeping only episodes `< keep` (resume after an interrupt).
 pub fn truncate_csv(path: &Path, keep: u64) -> std::io::Result<Vec<Row>> {
     let rows: Vec<Row> = if path.exists() {

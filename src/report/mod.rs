@@ -5,6 +5,12 @@
 //! evaluation, wall time and steps; metrics.csv gives the learning curve. Statistics are
 //! rliable's: IQM and median with 95% percentile-bootstrap CIs (2000 resamples, seeded),
 //! and the probability of improvement between two stages.
+//!
+//! A seed whose metrics.csv is missing or does not agree with its lock (a damaged or
+//! edited file) keeps its lock results, which its checkpoint's hash vouches for, but its
+//! curve is left out: the table, the JSON (`curve_excluded`) and the plot's title say
+//! which seed and why. `compare`'s verdict needs two tests to agree and enough seeds:
+//! see [`compare`].
 pub mod stats;
 
 use crate::checkpoint::WriteError;
@@ -36,6 +42,9 @@ pub struct SeedResult {
     /// The moving success rate after each episode (metrics.csv order).
     #[serde(skip)]
     pub curve: Vec<f64>,
+    /// Why this seed's curve is left out of the plots (its metrics.csv is missing or
+    /// does not agree with the lock), naming the file; None when it is drawn.
+    pub curve_excluded: Option<String>,
 }
 
 /// A statistic with its 95% CI.
@@ -83,6 +92,11 @@ pub struct StageReport {
     pub greedy_iqm: Estimate,
     pub seconds_mean: f64,
     pub steps_per_second: f64,
+    /// Where the seeds came from when it is not simply what was asked for: seed folders
+    /// found without `--seeds`, or seed folders next to the run that was reported.
+    pub seed_source: Option<String>,
+    /// Seeds left out of the curve, and why.
+    pub notes: Vec<String>,
 }
 
 /// The seeds of a curriculum: its `seeds:` list or `--seeds`, else its one seed.
@@ -132,9 +146,18 @@ pub fn seed_result(c: &Curriculum, root: &Path, stage: &str) -> anyhow::Result<O
         StageKind::Train { train, .. } => (train.episodes, train.until.is_some()),
         StageKind::Graft(_) => (0, false),
     };
-    let curve = crate::metrics::read_csv(&dir.join(stage).join("metrics.csv"))
-        .map(|rows| rows.iter().map(|r| r.success_rate).collect())
-        .unwrap_or_default();
+    // The curve, from a metrics file that agrees with the lock: one row for each of the
+    // episodes a finished run recorded (a running one may be ahead of its lock).
+    let (curve, curve_excluded) = match &st.kind {
+        StageKind::Graft(_) => (Vec::new(), None),
+        StageKind::Train { .. } => {
+            let expect = (e.outcome != Outcome::Incomplete).then_some(e.episodes);
+            match crate::metrics::read_checked(&dir.join(stage).join("metrics.csv"), expect) {
+                Ok(rows) => (rows.iter().map(|r| r.success_rate).collect(), None),
+                Err(err) => (Vec::new(), Some(err.to_string())),
+            }
+        }
+    };
     Ok(Some(SeedResult {
         seed: c.seed,
         outcome: Some(e.outcome.name().to_string()),
@@ -147,12 +170,78 @@ pub fn seed_result(c: &Curriculum, root: &Path, stage: &str) -> anyhow::Result<O
         seconds: e.seconds,
         steps: e.steps,
         curve,
+        curve_excluded,
     }))
 }
 
+/// `seed-<n>/` folders holding a lock under the curriculum's folder, by seed.
+pub fn seed_folders(cur: &Curriculum, root: &Path) -> Vec<u64> {
+    let mut seeds: Vec<u64> = std::fs::read_dir(root.join(&cur.name))
+        .map(|rd| {
+            rd.flatten()
+                .filter(|e| e.path().join("curriculum.lock").is_file())
+                .filter_map(|e| {
+                    e.file_name()
+                        .to_str()?
+                        .strip_prefix("seed-")?
+                        .parse::<u64>()
+                        .ok()
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    seeds.sort();
+    seeds
+}
+
+/// The curricula to report on, and a note when they are not simply the ones asked for.
+/// A curriculum with no `seeds:` list, asked for without `--seeds`, whose own folder
+/// holds no run, stands for the `seed-<n>/` folders a `--seeds` run left there (as
+/// `inspect DIR` walks them). When its folder holds a run as well, that run is
+/// reported and the note says which seed folders are there and which flag shows them.
+fn with_seed_folders(
+    curs: &[Curriculum],
+    root: &Path,
+) -> anyhow::Result<(Vec<Curriculum>, Option<String>)> {
+    let [c] = curs else {
+        return Ok((curs.to_vec(), None));
+    };
+    if c.seed_dir.is_some() || !c.seeds.is_empty() {
+        return Ok((curs.to_vec(), None));
+    }
+    let found = seed_folders(c, root);
+    if found.is_empty() {
+        return Ok((curs.to_vec(), None));
+    }
+    let dir = root.join(&c.name);
+    let list = found
+        .iter()
+        .map(|s| s.to_string())
+        .collect::<Vec<_>>()
+        .join(",");
+    if dir.join("curriculum.lock").is_file() {
+        return Ok((
+            curs.to_vec(),
+            Some(format!(
+                "{} also holds seed folders (seeds {list}); pass --seeds {list} to report those instead",
+                dir.display()
+            )),
+        ));
+    }
+    let seeded = seed_curricula(c, &found)?;
+    Ok((
+        seeded,
+        Some(format!(
+            "no --seeds given: reporting the seed folders found in {} (seeds {list})",
+            dir.display()
+        )),
+    ))
+}
+
 pub fn stage_report(curs: &[Curriculum], root: &Path, stage: &str) -> anyhow::Result<StageReport> {
+    let (curs, found) = with_seed_folders(curs, root)?;
     let mut seeds = Vec::new();
-    for c in curs {
+    for c in &curs {
         if let Some(r) = seed_result(c, root, stage)? {
             seeds.push(r);
         }
@@ -178,8 +267,30 @@ pub fn stage_report(curs: &[Curriculum], root: &Path, stage: &str) -> anyhow::Re
         greedy_iqm: Estimate::of(&greedy, stats::iqm, SEED + 3),
         seconds_mean: stats::mean(&secs),
         steps_per_second: steps as f64 / secs.iter().sum::<f64>().max(1e-9),
+        seed_source: found,
+        notes: seeds
+            .iter()
+            .filter_map(|r| {
+                r.curve_excluded.as_ref().map(|why| {
+                    format!(
+                        "seed {}: curve left out ({why}); its lock results still count",
+                        r.seed
+                    )
+                })
+            })
+            .collect(),
         seeds,
     })
+}
+
+/// `seed 3, seed 5` for the seeds whose curves are left out, if any.
+fn excluded_seeds(seeds: &[SeedResult]) -> Option<String> {
+    let v: Vec<String> = seeds
+        .iter()
+        .filter(|r| r.curve_excluded.is_some())
+        .map(|r| format!("seed {}", r.seed))
+        .collect();
+    (!v.is_empty()).then(|| v.join(", "))
 }
 
 /// The Markdown table of a report.
@@ -214,6 +325,21 @@ pub fn markdown(cur: &Curriculum, reports: &[StageReport]) -> String {
         ));
     }
     s.push_str("\nA seed that never reached the target counts at its budget. CIs: percentile bootstrap over seeds, 2000 resamples.\n");
+    let mut notes: Vec<String> = Vec::new();
+    for r in reports {
+        if let Some(src) = &r.seed_source {
+            let n = format!("note: {src}");
+            if !notes.contains(&n) {
+                notes.push(n);
+            }
+        }
+    }
+    for r in reports {
+        notes.extend(r.notes.iter().map(|n| format!("note: {}: {n}", r.stage)));
+    }
+    if !notes.is_empty() {
+        s.push_str(&format!("\n{}\n", notes.join("\n")));
+    }
     s
 }
 
@@ -240,23 +366,29 @@ pub fn per_seed_table(reports: &[StageReport]) -> String {
                 Some(x) if x.outcome.as_deref() == Some("incomplete") => {
                     "incomplete (running or interrupted)".to_string()
                 }
-                Some(x) => format!(
-                    "{}{}, {}, {:.0} s",
-                    match (x.has_target, x.reached_at) {
-                        (_, Some(e)) => format!("{e} ep"),
-                        (true, None) => format!("not reached in {} ep", x.episodes),
-                        (false, None) => format!("{} ep (no target)", x.episodes),
-                    },
-                    if x.outcome.as_deref() == Some("incomplete") {
-                        " (incomplete)"
+                Some(x) => {
+                    format!(
+                        "{}{}, {}, {:.0} s",
+                        match (x.has_target, x.reached_at) {
+                            (_, Some(e)) => format!("{e} ep"),
+                            (true, None) => format!("not reached in {} ep", x.episodes),
+                            (false, None) => format!("{} ep (no target)", x.episodes),
+                        },
+                        if x.outcome.as_deref() == Some("incomplete") {
+                            " (incomplete)"
+                        } else {
+                            ""
+                        },
+                        x.greedy_success
+                            .map(|g| format!("greedy {:.0}%", 100.0 * g))
+                            .unwrap_or_else(|| "no eval".into()),
+                        x.seconds
+                    ) + if x.curve_excluded.is_some() {
+                        ", curve excluded (see note)"
                     } else {
                         ""
-                    },
-                    x.greedy_success
-                        .map(|g| format!("greedy {:.0}%", 100.0 * g))
-                        .unwrap_or_else(|| "no eval".into()),
-                    x.seconds
-                ),
+                    }
+                }
             };
             s.push_str(&format!(" {cell} |"));
         }
@@ -354,8 +486,8 @@ fn draw_bands(
     Ok(())
 }
 
-/// `report`: every train stage of the curriculum over its seeds; writes
-/// `<dir>/report/<stage>.svg`. Returns the reports and the folder of the plots.
+/// `report`: every train stage of the curriculum over its seeds that has a result.
+/// Returns the reports and the folder their plots go to (see [`write_plots`]).
 pub fn report(
     cur: &Curriculum,
     root: &Path,
@@ -372,20 +504,39 @@ pub fn report(
         if r.seeds.is_empty() {
             continue;
         }
-        let band = curve_band(&r.seeds, 5);
-        if !band.is_empty() {
-            plot_bands(
-                &[(format!("{} ({} seeds)", st.name, r.seeds.len()), band)],
-                &format!(
-                    "{} / {}: training success, IQM over seeds with 95% CI",
-                    cur.name, st.name
-                ),
-                &out.join(format!("{}.svg", st.name)),
-            )?;
-        }
         reports.push(r);
     }
     Ok((reports, out))
+}
+
+/// `<dir>/<stage>.svg` for each report with a curve: the IQM over seeds with its band.
+/// The title names the seeds whose curves are left out. An error names the file.
+pub fn write_plots(cur: &Curriculum, reports: &[StageReport], dir: &Path) -> Result<(), PlotError> {
+    for r in reports {
+        let band = curve_band(&r.seeds, 5);
+        if band.is_empty() {
+            continue;
+        }
+        let drawn = r.seeds.iter().filter(|s| !s.curve.is_empty()).count();
+        let label = if drawn == r.seeds.len() {
+            format!("{} ({} seeds)", r.stage, drawn)
+        } else {
+            format!("{} ({drawn} of {} seeds)", r.stage, r.seeds.len())
+        };
+        let mut title = format!(
+            "{} / {}: training success, IQM over seeds with 95% CI",
+            cur.name, r.stage
+        );
+        if let Some(x) = excluded_seeds(&r.seeds) {
+            title.push_str(&format!(" ({x} excluded: metrics.csv)"));
+        }
+        plot_bands(
+            &[(label, band)],
+            &title,
+            &dir.join(format!("{}.svg", r.stage)),
+        )?;
+    }
+    Ok(())
 }
 
 /// Which number `compare` looks at.
@@ -431,6 +582,88 @@ impl Metric {
     }
 }
 
+/// Fewest finished seeds on each side for any verdict: with fewer, neither interval
+/// nor test says anything about the spread (rliable's guidance implies at least 3).
+pub const MIN_SEEDS_FOR_VERDICT: usize = 3;
+
+/// Fewest finished seeds on each side for "credibly": a five-seed "credibly better"
+/// (P = 0.98 [0.88, 1.00]) came out 0.42 [0.04, 0.82] on five other seeds. From
+/// MIN_SEEDS_FOR_VERDICT up to this, agreeing tests give "suggestive".
+pub const MIN_SEEDS_FOR_CREDIBLE: usize = 10;
+
+/// Two-sided level of the permutation test, matching the 95% intervals.
+pub const ALPHA: f64 = 0.05;
+
+/// How strong `compare`'s verdict is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Strength {
+    /// Fewer than MIN_SEEDS_FOR_VERDICT finished seeds on a side.
+    NoVerdict,
+    /// The BCa interval and the permutation test do not both find a difference.
+    NotDistinguishable,
+    /// Both find it, with fewer than MIN_SEEDS_FOR_CREDIBLE seeds on a side.
+    Suggestive,
+    /// Both find it, with at least MIN_SEEDS_FOR_CREDIBLE seeds on each side.
+    Credible,
+}
+
+/// A statistic of two samples with its intervals and its permutation test.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Tested {
+    pub value: f64,
+    /// 95% bias-corrected and accelerated bootstrap interval.
+    pub bca: (f64, f64),
+    /// 95% percentile bootstrap interval (from the same resamples).
+    pub percentile: (f64, f64),
+    pub permutation: stats::Permutation,
+}
+
+impl Tested {
+    fn of(x: &[f64], y: &[f64], stat: impl Fn(&[f64], &[f64]) -> f64 + Copy, seed: u64) -> Tested {
+        let boot = stats::bootstrap_dist2(x, y, stat, RESAMPLES, seed);
+        Tested {
+            value: if x.is_empty() || y.is_empty() {
+                f64::NAN
+            } else {
+                stat(x, y)
+            },
+            bca: stats::bca_ci2(x, y, stat, &boot, 0.95),
+            percentile: (stats::quantile(&boot, 0.025), stats::quantile(&boot, 0.975)),
+            permutation: stats::permutation_test(x, y, stat, stats::PERMUTATIONS, seed + 7),
+        }
+    }
+
+    fn show(&self, digits: usize) -> String {
+        let f = |v: f64| {
+            if v.is_nan() {
+                "-".to_string()
+            } else {
+                format!("{v:.digits$}")
+            }
+        };
+        let p = &self.permutation;
+        format!(
+            "{}, 95% CI: BCa [{}, {}], percentile [{}, {}]; permutation test p = {} (two-sided, {})",
+            f(self.value),
+            f(self.bca.0),
+            f(self.bca.1),
+            f(self.percentile.0),
+            f(self.percentile.1),
+            if p.p_two_sided.is_nan() {
+                "-".to_string()
+            } else {
+                format!("{:.3}", p.p_two_sided)
+            },
+            if p.exact {
+                format!("exact over {} splits", p.permutations)
+            } else {
+                format!("{} random splits", p.permutations)
+            }
+        )
+    }
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct Comparison {
     pub a: String,
@@ -438,81 +671,209 @@ pub struct Comparison {
     pub metric: String,
     pub a_values: Vec<f64>,
     pub b_values: Vec<f64>,
+    /// P(A better) with its 95% percentile-bootstrap CI.
     pub prob_improvement: Estimate,
+    /// IQM(A) - IQM(B) with its 95% percentile-bootstrap CI.
     pub iqm_difference: Estimate,
+    /// P(A better) with its BCa interval and permutation test.
+    pub prob_improvement_tests: Tested,
+    /// IQM(A) - IQM(B) with its BCa interval and permutation test.
+    pub iqm_difference_tests: Tested,
+    pub strength: Strength,
+    /// `better` or `worse` (A against B) when the tests agree on a difference.
+    pub direction: Option<String>,
     pub verdict: String,
+    /// Seed folders found, curves left out, what the verdict could not be.
+    pub notes: Vec<String>,
 }
 
+/// Why `compare` refuses (each is something the user can fix: exit 2).
+#[derive(Debug, thiserror::Error)]
+pub enum CompareError {
+    #[error("{label}: no run of this stage under {} (run it first, or give --checkpoints the folder it ran in)", root.display())]
+    NeverRun { label: String, root: PathBuf },
+    #[error("--metric episodes: {label} has no `until`, so its episodes are its budget, not episodes to a target; compare --metric greedy or final, or give the stage an `until`")]
+    NoTarget { label: String },
+}
+
+/// Compare stage A with stage B over their seeds on `metric`.
+///
+/// The verdict rests on P(A better) and needs two methods to agree: its 95% BCa
+/// interval excludes 50% and its permutation test gives p < ALPHA (two-sided), on the
+/// same side. Then it is "credibly" better (or worse) with at least
+/// MIN_SEEDS_FOR_CREDIBLE finished seeds on each side, "suggestive" with fewer; below
+/// MIN_SEEDS_FOR_VERDICT on a side the numbers are shown with no verdict. Refused: a
+/// side that never ran, and `--metric episodes` on a stage with no `until`.
 pub fn compare(
     a_label: &str,
-    a: &[SeedResult],
+    a: &StageReport,
     b_label: &str,
-    b: &[SeedResult],
+    b: &StageReport,
     metric: Metric,
-) -> Comparison {
-    let (x, y) = (metric.values(a), metric.values(b));
+    root: &Path,
+) -> Result<Comparison, CompareError> {
+    for (label, r) in [(a_label, a), (b_label, b)] {
+        if r.seeds.is_empty() {
+            return Err(CompareError::NeverRun {
+                label: label.to_string(),
+                root: root.to_path_buf(),
+            });
+        }
+        if metric == Metric::Episodes && r.seeds.iter().any(|s| !s.has_target) {
+            return Err(CompareError::NoTarget {
+                label: label.to_string(),
+            });
+        }
+    }
+    let (x, y) = (metric.values(&a.seeds), metric.values(&b.seeds));
     let lower = metric.lower_is_better();
-    let p = stats::prob_improvement(&x, &y, lower);
-    let (plo, phi) = stats::bootstrap_ci2(
-        &x,
-        &y,
-        |u, v| stats::prob_improvement(u, v, lower),
-        RESAMPLES,
-        0.95,
-        SEED,
-    );
-    let d = stats::iqm(&x) - stats::iqm(&y);
-    let (dlo, dhi) = stats::bootstrap_ci2(
-        &x,
-        &y,
-        |u, v| stats::iqm(u) - stats::iqm(v),
-        RESAMPLES,
-        0.95,
-        SEED + 1,
-    );
+    let pi = move |u: &[f64], v: &[f64]| stats::prob_improvement(u, v, lower);
+    let diff = |u: &[f64], v: &[f64]| stats::iqm(u) - stats::iqm(v);
+    let p = Tested::of(&x, &y, pi, SEED);
+    let d = Tested::of(&x, &y, diff, SEED + 1);
+    let mut notes: Vec<String> = Vec::new();
+    for (l, r) in [(a_label, a), (b_label, b)] {
+        for n in r.seed_source.iter().chain(&r.notes) {
+            let n = format!("{l}: {n}");
+            if !notes.contains(&n) {
+                notes.push(n);
+            }
+        }
+    }
+    let n = x.len().min(y.len());
+    let bca_says = if p.bca.0 > 0.5 {
+        Some("better")
+    } else if p.bca.1 < 0.5 {
+        Some("worse")
+    } else {
+        None
+    };
+    let perm = &p.permutation;
+    let perm_says = if perm.p_two_sided < ALPHA {
+        if p.value > 0.5 {
+            Some("better")
+        } else if p.value < 0.5 {
+            Some("worse")
+        } else {
+            None
+        }
+    } else {
+        None
+    };
+    // The smallest p an exact test can give with these sizes (no ties): 2 / C(n+m, n).
+    if perm.exact && 2.0 / perm.permutations as f64 >= ALPHA && n >= MIN_SEEDS_FOR_VERDICT {
+        notes.push(format!(
+            "with {} and {} seeds the permutation test cannot reach p < {ALPHA} (its smallest p is {:.3}): run more seeds",
+            x.len(),
+            y.len(),
+            2.0 / perm.permutations as f64
+        ));
+    }
+    let (strength, direction) = if n < MIN_SEEDS_FOR_VERDICT {
+        (Strength::NoVerdict, None)
+    } else if bca_says.is_some() && bca_says == perm_says {
+        let s = if n >= MIN_SEEDS_FOR_CREDIBLE {
+            Strength::Credible
+        } else {
+            Strength::Suggestive
+        };
+        (s, bca_says)
+    } else {
+        if bca_says != perm_says {
+            notes.push(format!(
+                "the BCa interval {} 50% but the permutation test's p = {:.3} {} {ALPHA}: the methods disagree",
+                if bca_says.is_some() { "excludes" } else { "includes" },
+                perm.p_two_sided,
+                if perm_says.is_some() { "is below" } else { "is not below" },
+            ));
+        }
+        (Strength::NotDistinguishable, None)
+    };
+    let pct = |v: f64| {
+        if v.is_nan() {
+            "-".to_string()
+        } else {
+            format!("{:.0}", 100.0 * v)
+        }
+    };
     let verdict = if x.is_empty() || y.is_empty() {
         format!("no finished seeds to compare ({} vs {})", x.len(), y.len())
     } else {
-        let strength = if plo > 0.5 {
-            "credibly"
-        } else if phi < 0.5 {
-            "credibly not"
-        } else {
-            "not distinguishably"
+        let tail = match (strength, direction) {
+            (Strength::NoVerdict, _) => format!(
+                "no verdict: fewer than {MIN_SEEDS_FOR_VERDICT} finished seeds on a side; the numbers above are not a finding (run more seeds with --seeds)"
+            ),
+            (Strength::Credible, Some(d)) => format!("credibly {d}"),
+            (Strength::Suggestive, Some(d)) => format!(
+                "suggestive: {d} (both methods agree, but with fewer than {MIN_SEEDS_FOR_CREDIBLE} seeds a side such a result has not replicated; run {MIN_SEEDS_FOR_CREDIBLE} to call it credible)"
+            ),
+            _ => "not distinguishable".to_string(),
         };
         format!(
-            "{a_label} {} {b_label} in {:.0}% of seed pairs (95% CI {:.0}-{:.0}%; {} seeds vs {}): {strength} better",
+            "{a_label} {} {b_label} in {}% of seed pairs (95% CI {}-{}%, BCa; permutation p = {:.3}; {} seeds vs {}): {tail}",
             metric.noun(),
-            100.0 * p,
-            100.0 * plo,
-            100.0 * phi,
+            pct(p.value),
+            pct(p.bca.0),
+            pct(p.bca.1),
+            perm.p_two_sided,
             x.len(),
             y.len()
         )
     };
-    Comparison {
+    Ok(Comparison {
         a: a_label.to_string(),
         b: b_label.to_string(),
         metric: format!("{metric:?}").to_lowercase(),
         a_values: x,
         b_values: y,
         prob_improvement: Estimate {
-            value: p,
-            lo: plo,
-            hi: phi,
+            value: p.value,
+            lo: p.percentile.0,
+            hi: p.percentile.1,
         },
         iqm_difference: Estimate {
-            value: d,
-            lo: dlo,
-            hi: dhi,
+            value: d.value,
+            lo: d.percentile.0,
+            hi: d.percentile.1,
         },
+        prob_improvement_tests: p,
+        iqm_difference_tests: d,
+        strength,
+        direction: direction.map(str::to_string),
         verdict,
+        notes,
+    })
+}
+
+/// `compare --plot`: both stages' IQM curves with their bands; the title names the
+/// seeds whose curves are left out.
+pub fn plot_comparison(
+    c: &Comparison,
+    a: &StageReport,
+    b: &StageReport,
+    path: &Path,
+) -> Result<(), PlotError> {
+    let mut title = format!("{} vs {} (IQM, 95% CI)", c.a, c.b);
+    let left_out: Vec<String> = [(&c.a, a), (&c.b, b)]
+        .iter()
+        .filter_map(|(l, r)| excluded_seeds(&r.seeds).map(|x| format!("{l} {x}")))
+        .collect();
+    if !left_out.is_empty() {
+        title.push_str(&format!("; excluded: {}", left_out.join(", ")));
     }
+    plot_bands(
+        &[
+            (c.a.clone(), curve_band(&a.seeds, 5)),
+            (c.b.clone(), curve_band(&b.seeds, 5)),
+        ],
+        &title,
+        path,
+    )
 }
 
 pub fn render_comparison(c: &Comparison) -> String {
-    format!(
-        "{} vs {} ({}):\n  {}: {:?}\n  {}: {:?}\n  P({} better) = {}\n  IQM difference ({} - {}) = {}\n{}\n",
+    let mut s = format!(
+        "{} vs {} ({}):\n  {}: {:?}\n  {}: {:?}\n  P({} better) = {}\n  IQM difference ({} - {}) = {}\n",
         c.a,
         c.b,
         c.metric,
@@ -521,10 +882,15 @@ pub fn render_comparison(c: &Comparison) -> String {
         c.b,
         c.b_values,
         c.a,
-        c.prob_improvement.show(2),
+        c.prob_improvement_tests.show(2),
         c.a,
         c.b,
-        c.iqm_difference.show(2),
-        c.verdict
-    )
+        c.iqm_difference_tests.show(2),
+    );
+    for n in &c.notes {
+        s.push_str(&format!("  note: {n}\n"));
+    }
+    s.push_str(&c.verdict);
+    s.push('\n');
+    s
 }
