@@ -221,8 +221,37 @@ impl Checkpoint {
         self.tensors.keys().any(|k| k.starts_with(&p))
     }
 
-    /// Check that tensors and metadata agree (every group complete, every shape right).
+    /// Check that tensors and metadata agree (every group complete, every shape right)
+    /// and that every value is finite.
     pub fn validate(&self, path: &str) -> Result<(), CheckpointError> {
+        self.validate_structure(path)?;
+        if let Some((name, count)) = self.non_finite().into_iter().next() {
+            return Err(CheckpointError::NonFinite {
+                path: path.into(),
+                name,
+                count,
+            });
+        }
+        Ok(())
+    }
+
+    /// The tensors holding NaN or infinite values, with how many each holds (name
+    /// order). Empty for a sound network.
+    pub fn non_finite(&self) -> Vec<(String, usize)> {
+        self.tensors
+            .iter()
+            .map(|(name, t)| {
+                (
+                    name.clone(),
+                    t.data.iter().filter(|v| !v.is_finite()).count(),
+                )
+            })
+            .filter(|(_, n)| *n > 0)
+            .collect()
+    }
+
+    /// [`Checkpoint::validate`] without the check on values.
+    fn validate_structure(&self, path: &str) -> Result<(), CheckpointError> {
         let shapes = self.meta.layer_shapes();
         let mut expected: BTreeMap<String, Vec<usize>> = BTreeMap::new();
         for prefix in NETS {
@@ -264,16 +293,6 @@ impl Checkpoint {
                 path: path.into(),
                 message: e.to_string(),
             });
-        }
-        for (name, t) in &self.tensors {
-            let count = t.data.iter().filter(|v| !v.is_finite()).count();
-            if count > 0 {
-                return Err(CheckpointError::NonFinite {
-                    path: path.into(),
-                    name: name.clone(),
-                    count,
-                });
-            }
         }
         Ok(())
     }
@@ -335,6 +354,13 @@ impl Checkpoint {
 
     /// Parse and validate bytes; `path` is only used in messages.
     pub fn from_bytes(bytes: &[u8], path: &str) -> Result<Checkpoint, CheckpointError> {
+        let ck = Checkpoint::parse(bytes, path)?;
+        ck.validate(path)?;
+        Ok(ck)
+    }
+
+    /// Parse bytes and check everything but the values (see [`Checkpoint::validate`]).
+    fn parse(bytes: &[u8], path: &str) -> Result<Checkpoint, CheckpointError> {
         let (_, header) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| {
             CheckpointError::Corrupt {
                 path: path.into(),
@@ -388,7 +414,7 @@ impl Checkpoint {
             tensors.insert(name, Tensor::new(view.shape().to_vec(), data));
         }
         let ck = Checkpoint { meta, tensors };
-        ck.validate(path)?;
+        ck.validate_structure(path)?;
         Ok(ck)
     }
 
@@ -396,6 +422,16 @@ impl Checkpoint {
     /// The header is read and checked first, so a large file from another tool (or a
     /// crafted one) is refused before its data is read.
     pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
+        let ck = Checkpoint::load_allowing_non_finite(path)?;
+        ck.validate(&path.display().to_string())?;
+        Ok(ck)
+    }
+
+    /// As [`Checkpoint::load`], except that NaN and infinite values are kept rather than
+    /// refused: for `inspect`, which shows where they are ([`Checkpoint::non_finite`]).
+    /// Everything that uses the network (training, eval, graft, export) loads with
+    /// `load` and refuses such a file.
+    pub fn load_allowing_non_finite(path: &Path) -> Result<Checkpoint, CheckpointError> {
         let p = path.display().to_string();
         let io = |e: std::io::Error| CheckpointError::Io {
             path: p.clone(),
@@ -449,7 +485,7 @@ impl Checkpoint {
         }
         drop(f);
         let bytes = std::fs::read(path).map_err(io)?;
-        Checkpoint::from_bytes(&bytes, &p)
+        Checkpoint::parse(&bytes, &p)
     }
 
     /// Load and check it fits what the caller needs (layout, hidden sizes, hand).

@@ -498,21 +498,14 @@ fn inspect(a: &InspectArgs) -> anyhow::Result<i32> {
     if a.target.is_dir() {
         return crate::pipeline::inspect_dir(&a.target, a.json);
     }
-    let ck = Checkpoint::load(&a.target).map_err(bad_input)?;
+    let ck = Checkpoint::load_allowing_non_finite(&a.target).map_err(bad_input)?;
     let hash = file_hash(&a.target).map_err(bad_input)?;
     let name = a.target.display().to_string();
     if let Some(b) = &a.diff {
-        let other = Checkpoint::load(b).map_err(bad_input)?;
+        let other = Checkpoint::load_allowing_non_finite(b).map_err(bad_input)?;
         let d = crate::inspect::diff(&ck, &other);
         if a.json {
-            println!(
-                "{}",
-                serde_json::json!({
-                    "inputs_added": d.inputs_added, "inputs_removed": d.inputs_removed,
-                    "outputs_added": d.outputs_added, "outputs_removed": d.outputs_removed,
-                    "layers": d.layers.iter().map(|(i, n, w, bb)| serde_json::json!({"layer": i, "shared": n, "max_dw": w, "max_db": bb})).collect::<Vec<_>>(),
-                })
-            );
+            println!("{}", crate::inspect::diff_json(&d));
         } else {
             print!(
                 "{}",

@@ -1,6 +1,72 @@
 //! `curriculum inspect`: what a checkpoint is and where it came from, as tables or JSON.
+//!
+//! A checkpoint whose network holds NaN or infinite values (a diverged run) is shown
+//! too, flagged as broken with every such tensor and its counts: `inspect` is where a
+//! user looks when a run diverged. It must be loaded with
+//! [`Checkpoint::load_allowing_non_finite`]; everything else refuses it.
 use crate::checkpoint::{Checkpoint, NETS, TRAINING_GROUPS};
+use serde::Serialize;
 use std::fmt::Write;
+
+/// Where one tensor's non-finite values are.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NonFinite {
+    pub tensor: String,
+    /// NaN and ±infinite values together.
+    pub count: usize,
+    pub nan: usize,
+    pub inf: usize,
+    /// Of the tensor's values.
+    pub of: usize,
+    /// The first one's flat index (row-major).
+    pub first_index: usize,
+}
+
+/// Every tensor with NaN or infinite values, in name order (empty: a sound network).
+pub fn non_finite(ck: &Checkpoint) -> Vec<NonFinite> {
+    ck.tensors
+        .iter()
+        .filter_map(|(name, t)| {
+            let first_index = t.data.iter().position(|v| !v.is_finite())?;
+            let nan = t.data.iter().filter(|v| v.is_nan()).count();
+            let inf = t.data.iter().filter(|v| v.is_infinite()).count();
+            Some(NonFinite {
+                tensor: name.clone(),
+                count: nan + inf,
+                nan,
+                inf,
+                of: t.data.len(),
+                first_index,
+            })
+        })
+        .collect()
+}
+
+/// The `BROKEN` block of a text report: one line per tensor. Empty for a sound network.
+fn broken_lines(bad: &[NonFinite], indent: &str) -> String {
+    if bad.is_empty() {
+        return String::new();
+    }
+    let total: usize = bad.iter().map(|b| b.count).sum();
+    let mut s = format!(
+        "{indent}BROKEN: {total} non-finite value(s) in {} tensor(s); training, eval, graft and export refuse this file\n",
+        bad.len()
+    );
+    let mut t = Table::new(&["tensor", "non-finite", "NaN", "inf", "of", "first at"]);
+    for b in bad {
+        t.row(vec![
+            b.tensor.clone(),
+            b.count.to_string(),
+            b.nan.to_string(),
+            b.inf.to_string(),
+            b.of.to_string(),
+            b.first_index.to_string(),
+        ]);
+    }
+    s.push_str(&t.render(&format!("{indent}  ")));
+    s.push('\n');
+    s
+}
 
 /// A simple left-aligned text table.
 pub struct Table {
@@ -67,7 +133,9 @@ fn provenance(ck: &Checkpoint) -> std::collections::BTreeMap<String, (String, us
 pub fn render(ck: &Checkpoint, path: &str, file_hash: &str) -> String {
     let m = &ck.meta;
     let mut s = String::new();
+    let bad = non_finite(ck);
     let _ = writeln!(s, "checkpoint {path}");
+    s.push_str(&broken_lines(&bad, "  "));
     let _ = writeln!(s, "  sha256     {file_hash}");
     let _ = writeln!(
         s,
@@ -176,12 +244,16 @@ pub fn render(ck: &Checkpoint, path: &str, file_hash: &str) -> String {
     }
     s.push_str(&t.render("  "));
     s.push_str("\n\ntensors\n");
-    let mut t = Table::new(&["name", "shape", "params"]);
+    let mut t = Table::new(&["name", "shape", "params", "non-finite"]);
     for (k, v) in &ck.tensors {
         t.row(vec![
             k.clone(),
             format!("{:?}", v.shape),
             v.data.len().to_string(),
+            bad.iter()
+                .find(|b| &b.tensor == k)
+                .map(|b| format!("{} BROKEN", b.count))
+                .unwrap_or_else(|| "0".into()),
         ]);
     }
     s.push_str(&t.render("  "));
@@ -199,16 +271,21 @@ pub fn render(ck: &Checkpoint, path: &str, file_hash: &str) -> String {
     s
 }
 
-/// JSON for scripts: metadata, tensor shapes, parameter count, hash.
+/// JSON for scripts: metadata, tensor shapes, parameter count, hash, and whether the
+/// network is broken (`broken`, with `non_finite`: one entry per tensor holding NaN or
+/// infinite values).
 pub fn json(ck: &Checkpoint, path: &str, file_hash: &str) -> serde_json::Value {
     let shapes: serde_json::Map<String, serde_json::Value> = ck
         .tensors
         .iter()
         .map(|(k, v)| (k.clone(), serde_json::json!(v.shape)))
         .collect();
+    let bad = non_finite(ck);
     serde_json::json!({
         "path": path,
         "sha256": file_hash,
+        "broken": !bad.is_empty(),
+        "non_finite": bad,
         "metadata": ck.meta,
         "tensors": shapes,
         "parameters": ck.param_count(),
@@ -221,8 +298,15 @@ pub struct Diff {
     pub inputs_removed: Vec<String>,
     pub outputs_added: Vec<String>,
     pub outputs_removed: Vec<String>,
-    /// (layer, compared entries, max |Δw|, max |Δb|).
+    /// (layer, compared entries, max |Δw|, max |Δb|) over the pairs where both values
+    /// are finite.
     pub layers: Vec<(usize, usize, f32, f32)>,
+    /// Per layer (as `layers`), the compared pairs where either value is NaN or
+    /// infinite: no difference can be taken there.
+    pub non_finite_pairs: Vec<usize>,
+    /// Each side's tensors holding NaN or infinite values (see [`non_finite`]).
+    pub broken_a: Vec<NonFinite>,
+    pub broken_b: Vec<NonFinite>,
 }
 
 pub fn diff(a: &Checkpoint, b: &Checkpoint) -> Diff {
@@ -235,6 +319,7 @@ pub fn diff(a: &Checkpoint, b: &Checkpoint) -> Diff {
     };
     let n_layers = a.meta.hidden.len().min(b.meta.hidden.len()) + 1;
     let mut layers = Vec::new();
+    let mut non_finite_pairs = Vec::new();
     if a.meta.hidden.len() == b.meta.hidden.len() {
         for i in 0..n_layers {
             let (wa, wb) = (
@@ -264,16 +349,28 @@ pub fn diff(a: &Checkpoint, b: &Checkpoint) -> Diff {
             } else {
                 (0..wa.shape[1].min(wb.shape[1])).map(|c| (c, c)).collect()
             };
-            let (mut dw, mut db) = (0.0f32, 0.0f32);
+            // |x - y| of finite pairs only: f32::max would silently drop a NaN, and
+            // inf - inf is NaN. Pairs with a non-finite side are counted instead.
+            let (mut dw, mut db, mut bad) = (0.0f32, 0.0f32, 0usize);
+            let mut delta = |x: f32, y: f32, into: &mut f32| {
+                if x.is_finite() && y.is_finite() {
+                    *into = into.max((x - y).abs());
+                } else {
+                    bad += 1;
+                }
+            };
             for &(ra, rb) in &rows {
-                db = db.max((ba.data[ra] - bb.data[rb]).abs());
+                delta(ba.data[ra], bb.data[rb], &mut db);
                 for &(ca, cb) in &cols {
-                    dw = dw.max(
-                        (wa.data[ra * wa.shape[1] + ca] - wb.data[rb * wb.shape[1] + cb]).abs(),
+                    delta(
+                        wa.data[ra * wa.shape[1] + ca],
+                        wb.data[rb * wb.shape[1] + cb],
+                        &mut dw,
                     );
                 }
             }
             layers.push((i, rows.len() * cols.len(), dw, db));
+            non_finite_pairs.push(bad);
         }
     }
     Diff {
@@ -282,11 +379,32 @@ pub fn diff(a: &Checkpoint, b: &Checkpoint) -> Diff {
         outputs_added: sub(&lb.outputs, &la.outputs),
         outputs_removed: sub(&la.outputs, &lb.outputs),
         layers,
+        non_finite_pairs,
+        broken_a: non_finite(a),
+        broken_b: non_finite(b),
     }
+}
+
+/// `inspect A --diff B --json`.
+pub fn diff_json(d: &Diff) -> serde_json::Value {
+    serde_json::json!({
+        "inputs_added": d.inputs_added, "inputs_removed": d.inputs_removed,
+        "outputs_added": d.outputs_added, "outputs_removed": d.outputs_removed,
+        "layers": d.layers.iter().zip(&d.non_finite_pairs).map(|((i, n, w, bb), bad)| serde_json::json!({"layer": i, "shared": n, "max_dw": w, "max_db": bb, "non_finite_pairs": bad})).collect::<Vec<_>>(),
+        "broken": !d.broken_a.is_empty() || !d.broken_b.is_empty(),
+        "non_finite_a": d.broken_a,
+        "non_finite_b": d.broken_b,
+    })
 }
 
 pub fn render_diff(d: &Diff, a: &str, b: &str) -> String {
     let mut s = format!("diff {a} -> {b}\n");
+    for (name, bad) in [(a, &d.broken_a), (b, &d.broken_b)] {
+        if !bad.is_empty() {
+            let _ = writeln!(s, "  {name}:");
+            s.push_str(&broken_lines(bad, "    "));
+        }
+    }
     let list = |v: &[String]| {
         if v.is_empty() {
             "(none)".to_string()
@@ -301,13 +419,24 @@ pub fn render_diff(d: &Diff, a: &str, b: &str) -> String {
     if d.layers.is_empty() {
         s.push_str("  (different numbers of layers: no per-layer comparison)\n");
     } else {
-        let mut t = Table::new(&["layer", "shared weights", "max |dw|", "max |db|"]);
-        for (i, n, dw, db) in &d.layers {
+        let mut t = Table::new(&[
+            "layer",
+            "shared weights",
+            "max |dw|",
+            "max |db|",
+            "non-finite pairs",
+        ]);
+        for ((i, n, dw, db), bad) in d.layers.iter().zip(&d.non_finite_pairs) {
             t.row(vec![
                 format!("q.{i}"),
                 n.to_string(),
                 format!("{dw:.3e}"),
                 format!("{db:.3e}"),
+                if *bad == 0 {
+                    "0".to_string()
+                } else {
+                    format!("{bad} (left out of the max)")
+                },
             ]);
         }
         s.push('\n');

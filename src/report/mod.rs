@@ -238,6 +238,8 @@ fn with_seed_folders(
     ))
 }
 
+/// Every seed's result for `stage` (see [`seed_result`]; seed folders are found as
+/// `with_seed_folders` says), with the statistics over them.
 pub fn stage_report(curs: &[Curriculum], root: &Path, stage: &str) -> anyhow::Result<StageReport> {
     let (curs, found) = with_seed_folders(curs, root)?;
     let mut seeds = Vec::new();
@@ -246,41 +248,48 @@ pub fn stage_report(curs: &[Curriculum], root: &Path, stage: &str) -> anyhow::Re
             seeds.push(r);
         }
     }
-    let done: Vec<&SeedResult> = seeds
-        .iter()
-        .filter(|r| r.outcome.as_deref() != Some("incomplete"))
-        .collect();
-    let eps: Vec<f64> = done
-        .iter()
-        .map(|r| stats::censored(r.reached_at, r.budget))
-        .collect();
-    let greedy: Vec<f64> = done.iter().filter_map(|r| r.greedy_success).collect();
-    let secs: Vec<f64> = done.iter().map(|r| r.seconds).collect();
-    let steps: u64 = done.iter().map(|r| r.steps).sum();
-    Ok(StageReport {
-        stage: stage.to_string(),
-        finished: done.len(),
-        reached: done.iter().filter(|r| r.reached_at.is_some()).count(),
-        episodes_median: Estimate::of(&eps, stats::median, SEED),
-        episodes_iqm: Estimate::of(&eps, stats::iqm, SEED + 1),
-        greedy_mean: Estimate::of(&greedy, stats::mean, SEED + 2),
-        greedy_iqm: Estimate::of(&greedy, stats::iqm, SEED + 3),
-        seconds_mean: stats::mean(&secs),
-        steps_per_second: steps as f64 / secs.iter().sum::<f64>().max(1e-9),
-        seed_source: found,
-        notes: seeds
+    Ok(StageReport::of(stage, seeds, found))
+}
+
+impl StageReport {
+    /// The statistics over `seeds` (the finished ones) of `stage`.
+    pub fn of(stage: &str, seeds: Vec<SeedResult>, seed_source: Option<String>) -> StageReport {
+        let done: Vec<&SeedResult> = seeds
             .iter()
-            .filter_map(|r| {
-                r.curve_excluded.as_ref().map(|why| {
-                    format!(
-                        "seed {}: curve left out ({why}); its lock results still count",
-                        r.seed
-                    )
+            .filter(|r| r.outcome.as_deref() != Some("incomplete"))
+            .collect();
+        let eps: Vec<f64> = done
+            .iter()
+            .map(|r| stats::censored(r.reached_at, r.budget))
+            .collect();
+        let greedy: Vec<f64> = done.iter().filter_map(|r| r.greedy_success).collect();
+        let secs: Vec<f64> = done.iter().map(|r| r.seconds).collect();
+        let steps: u64 = done.iter().map(|r| r.steps).sum();
+        StageReport {
+            stage: stage.to_string(),
+            finished: done.len(),
+            reached: done.iter().filter(|r| r.reached_at.is_some()).count(),
+            episodes_median: Estimate::of(&eps, stats::median, SEED),
+            episodes_iqm: Estimate::of(&eps, stats::iqm, SEED + 1),
+            greedy_mean: Estimate::of(&greedy, stats::mean, SEED + 2),
+            greedy_iqm: Estimate::of(&greedy, stats::iqm, SEED + 3),
+            seconds_mean: stats::mean(&secs),
+            steps_per_second: steps as f64 / secs.iter().sum::<f64>().max(1e-9),
+            seed_source,
+            notes: seeds
+                .iter()
+                .filter_map(|r| {
+                    r.curve_excluded.as_ref().map(|why| {
+                        format!(
+                            "seed {}: curve left out ({why}); its lock results still count",
+                            r.seed
+                        )
+                    })
                 })
-            })
-            .collect(),
-        seeds,
-    })
+                .collect(),
+            seeds,
+        }
+    }
 }
 
 /// `seed 3, seed 5` for the seeds whose curves are left out, if any.
