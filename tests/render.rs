@@ -373,3 +373,46 @@ fn eval_record_writes_one_gif_per_episode() {
     }
     assert!(!rec.join("episode_3.gif").exists());
 }
+
+/// `--steps`, `--every`, `--episodes` and `--size` multiply work: a render that would
+/// take days (or fill a disk) is refused at once, exit 2, naming the flags, with nothing
+/// written; the limits are `render::MAX_STEPS` and `render::MAX_FRAMES`.
+#[test]
+fn render_work_is_bounded() {
+    use curriculum::render::{MAX_FRAMES, MAX_STEPS};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("long.gif");
+    let (ck, o) = (ckpt(), out.to_str().unwrap().to_string());
+    let render_with = |extra: &[&str]| {
+        let mut args = vec!["render", ck.to_str().unwrap(), "--out", &o];
+        args.extend_from_slice(extra);
+        run(&args)
+    };
+    let (code, text) = render_with(&["--steps", "100000000"]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(
+        text.contains(&format!("at most {MAX_STEPS}")) && text.contains("--steps"),
+        "{text}"
+    );
+    assert!(!out.exists());
+    // Within the steps but too many frames: every step of 30,000 at 640x480.
+    let (code, text) = render_with(&["--steps", "30000", "--every", "1", "--size", "640x480"]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(
+        text.contains(&format!("{MAX_FRAMES} at 640x480")) && text.contains("--every"),
+        "{text}"
+    );
+    // Episodes multiply too: 100 of 2,000 steps is past MAX_STEPS.
+    let (code, text) = render_with(&["--steps", "2000", "--episodes", "100"]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("100 episode(s) of 2000 steps"), "{text}");
+    assert!(!out.exists());
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "no temp file left"
+    );
+    // Refused before anything is rendered (nothing here assumes a speed: each of these
+    // would run for hours if it were not).
+    assert!(!text.contains("rendered "), "{text}");
+}
