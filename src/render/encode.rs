@@ -318,8 +318,8 @@ impl Sink {
                 let mut frame =
                     gif::Frame::from_rgb_speed(img.width as u16, img.height as u16, &img.data, 10);
                 frame.delay = if hold { (*delay).max(100) } else { *delay };
-                let path = encoder.get_ref().path().to_path_buf();
-                encoder.write_frame(&frame).map_err(|e| io_err(&path, e))
+                let written = encoder.write_frame(&frame);
+                written.map_err(|e| io_err(encoder.get_ref().path(), e))
             }
             Sink::Png { frames, .. } => {
                 frames.push(half_size(img));

@@ -242,13 +242,24 @@ fn with_seed_folders(
 /// `with_seed_folders` says), with the statistics over them.
 pub fn stage_report(curs: &[Curriculum], root: &Path, stage: &str) -> anyhow::Result<StageReport> {
     let (curs, found) = with_seed_folders(curs, root)?;
+    stage_report_over(&curs, root, stage, found)
+}
+
+/// [`stage_report`] over exactly `curs`, with `seed_source` as the note on where they
+/// came from.
+fn stage_report_over(
+    curs: &[Curriculum],
+    root: &Path,
+    stage: &str,
+    seed_source: Option<String>,
+) -> anyhow::Result<StageReport> {
     let mut seeds = Vec::new();
-    for c in &curs {
+    for c in curs {
         if let Some(r) = seed_result(c, root, stage)? {
             seeds.push(r);
         }
     }
-    Ok(StageReport::of(stage, seeds, found))
+    Ok(StageReport::of(stage, seeds, seed_source))
 }
 
 impl StageReport {
@@ -502,14 +513,15 @@ pub fn report(
     root: &Path,
     seeds: &[u64],
 ) -> anyhow::Result<(Vec<StageReport>, PathBuf)> {
-    let curs = seed_curricula(cur, seeds)?;
+    // The seed folders are looked for once, for every stage.
+    let (curs, found) = with_seed_folders(&seed_curricula(cur, seeds)?, root)?;
     let out = root.join(&cur.name).join("report");
     let mut reports = Vec::new();
     for st in &cur.stages {
         if !matches!(st.kind, StageKind::Train { .. }) {
             continue;
         }
-        let r = stage_report(&curs, root, &st.name)?;
+        let r = stage_report_over(&curs, root, &st.name, found.clone())?;
         if r.seeds.is_empty() {
             continue;
         }
