@@ -2,7 +2,7 @@
 use crate::agent::train::EpisodeMetrics;
 use std::collections::VecDeque;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 pub const CSV_HEADER: &str = "episode,env,total_reward,success,length,mean_max_q,epsilon,mean_loss,steps,updates,unstable,success_rate,greedy_success";
 
@@ -106,6 +106,107 @@ pub fn read_csv(path: &Path) -> std::io::Result<Vec<Row>> {
     Ok(text.lines().skip(1).filter_map(Row::parse).collect())
 }
 
+/// Why a metrics file cannot be trusted; the message names the file and the line.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {message}", path.display())]
+pub struct CsvError {
+    pub path: PathBuf,
+    pub message: String,
+}
+
+/// Every row of a metrics file, checked: the header (today's, or the 12-column one
+/// written before greedy evaluations were recorded) and every row; nothing is skipped.
+fn read_rows(path: &Path) -> Result<Vec<Row>, CsvError> {
+    let bad = |message: String| CsvError {
+        path: path.to_path_buf(),
+        message,
+    };
+    let bytes = std::fs::read(path).map_err(|e| bad(format!("cannot read it: {e}")))?;
+    let text = std::str::from_utf8(&bytes).map_err(|e| {
+        bad(format!(
+            "not a metrics file (not UTF-8 text at byte {})",
+            e.valid_up_to()
+        ))
+    })?;
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or("");
+    let old_header = CSV_HEADER.rsplit_once(',').map(|(h, _)| h).unwrap_or("");
+    if header != CSV_HEADER && header != old_header {
+        return Err(bad(format!(
+            "line 1 is not the metrics header `{CSV_HEADER}`"
+        )));
+    }
+    lines
+        .enumerate()
+        .map(|(i, line)| {
+            Row::parse(line).ok_or_else(|| {
+                bad(format!(
+                    "line {} is not a metrics row: `{}`",
+                    i + 2,
+                    line.chars().take(60).collect::<String>()
+                ))
+            })
+        })
+        .collect()
+}
+
+/// `rows` hold episodes 0..n-1 each exactly once (in any order: envs finish out of
+/// order) and nothing else.
+fn check_episodes(path: &Path, rows: &[Row], n: u64) -> Result<(), CsvError> {
+    let bad = |message: String| CsvError {
+        path: path.to_path_buf(),
+        message,
+    };
+    let mut seen = vec![false; n.min(1 << 32) as usize];
+    for r in rows {
+        let e = r.metrics.episode;
+        match seen.get_mut(e as usize) {
+            Some(s) if *s => return Err(bad(format!("episode {e} appears twice"))),
+            Some(s) => *s = true,
+            None => {
+                return Err(bad(format!(
+                    "episode {e} is past the {n} episodes the run recorded"
+                )))
+            }
+        }
+    }
+    if let Some(first) = seen.iter().position(|s| !s) {
+        let missing = seen.iter().filter(|s| !**s).count();
+        let last = first + seen[first..].iter().take_while(|s| !**s).count() - 1;
+        return Err(bad(format!(
+            "{missing} of the {n} episodes the run recorded have no row (episodes {first}-{last} first)"
+        )));
+    }
+    Ok(())
+}
+
+/// Read a metrics file and check it: the header and every row, and, with
+/// `episodes = Some(n)`, episodes 0..n-1 each exactly once and nothing else. Unlike
+/// [`read_csv`], nothing is skipped.
+pub fn read_checked(path: &Path, episodes: Option<u64>) -> Result<Vec<Row>, CsvError> {
+    let rows = read_rows(path)?;
+    if let Some(n) = episodes {
+        check_episodes(path, &rows, n)?;
+    }
+    Ok(rows)
+}
+
+/// The rows a resume at episode `keep` continues from, written back without the rows
+/// after `keep` (the resumed run redoes those): the file must agree with the checkpoint,
+/// its episodes `0..keep` each there exactly once.
+pub fn resume_rows(path: &Path, keep: u64) -> Result<Vec<Row>, CsvError> {
+    let rows: Vec<Row> = read_rows(path)?
+        .into_iter()
+        .filter(|r| r.metrics.episode < keep)
+        .collect();
+    check_episodes(path, &rows, keep)?;
+    write_rows(path, &rows).map_err(|e| CsvError {
+        path: path.to_path_buf(),
+        message: format!("cannot rewrite it ({e})"),
+    })?;
+    Ok(rows)
+}
+
 /// Rewrite a metrics file keeping only episodes `< keep` (back to a checkpoint),
 /// atomically.
 pub fn truncate_csv(path: &Path, keep: u64) -> std::io::Result<Vec<Row>> {
@@ -131,45 +232,6 @@ fn write_rows(path: &Path, rows: &[Row]) -> std::io::Result<()> {
     }
     crate::checkpoint::write_atomic(path, text.as_bytes(), true)
         .map_err(|e| std::io::Error::other(e.to_string()))
-}
-
-/// The rows a resume at episode `keep` continues from: the file must agree with the
-/// checkpoint (its header, then episodes `0..keep` each exactly once, in any order, and
-/// rows that parse); rows after `keep` are dropped, as the resumed run redoes them.
-/// `Err`: what is wrong, for a message that names the file.
-pub fn resume_rows(path: &Path, keep: u64) -> Result<Vec<Row>, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read it ({e})"))?;
-    let text = String::from_utf8(bytes).map_err(|e| {
-        format!(
-            "not UTF-8 text (invalid byte at offset {})",
-            e.utf8_error().valid_up_to()
-        )
-    })?;
-    let mut lines = text.lines();
-    if lines.next() != Some(CSV_HEADER) {
-        return Err("its first line is not the metrics header".into());
-    }
-    let mut seen = vec![false; keep as usize];
-    let mut rows = Vec::new();
-    for (i, line) in lines.enumerate() {
-        let r = Row::parse(line).ok_or_else(|| format!("line {} is not a metrics row", i + 2))?;
-        let e = r.metrics.episode;
-        if e >= keep {
-            continue;
-        }
-        if std::mem::replace(&mut seen[e as usize], true) {
-            return Err(format!("episode {e} has two rows (line {})", i + 2));
-        }
-        rows.push(r);
-    }
-    if let Some(first) = seen.iter().position(|s| !s) {
-        let last = first + seen[first..].iter().take_while(|s| !**s).count() - 1;
-        return Err(format!(
-            "episodes {first}-{last} have no row, but the checkpoint resumes at episode {keep}"
-        ));
-    }
-    write_rows(path, &rows).map_err(|e| format!("cannot rewrite it ({e})"))?;
-    Ok(rows)
 }
 
 /// Append-only CSV writer (flushed every row so a killed run keeps its metrics).
@@ -206,32 +268,67 @@ pub fn first_reaching(rows: &[Row], level: f64, window: usize) -> Option<u64> {
     None
 }
 
-/// [`plot_curve`] to a temp file in the same folder, then renamed: a full disk or a
-/// crash never leaves a half-written `curve.svg`.
-pub fn plot_curve_atomic(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    let r = plot_curve(rows, title, &tmp).and_then(|_| {
-        let bytes = std::fs::read(&tmp)?;
-        crate::checkpoint::write_atomic(path, &bytes, true)?;
-        Ok(())
-    });
-    let _ = std::fs::remove_file(&tmp);
-    r
+/// Why a plot could not be written; the message names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    #[error("{}: cannot draw the plot: {message}", path.display())]
+    Draw { path: PathBuf, message: String },
+    #[error(transparent)]
+    Write(#[from] crate::checkpoint::WriteError),
+}
+
+/// The drawing area an SVG plot is drawn on.
+pub type SvgArea<'a> =
+    plotters::drawing::DrawingArea<plotters::backend::SVGBackend<'a>, plotters::coord::Shift>;
+
+/// A drawing step's error (plotters' error types differ per call).
+pub type DrawResult = Result<(), Box<dyn std::error::Error>>;
+
+/// Draw an SVG of `size` pixels in memory with `draw`, then write it to `path` through
+/// [`crate::checkpoint::AtomicFile`]: a full disk, a folder or a device in its place, or
+/// a read-only folder gives an error naming `path`, and never a partial file there.
+pub fn write_svg(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&SvgArea) -> DrawResult,
+) -> Result<(), PlotError> {
+    use plotters::prelude::*;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        let drawn = draw(&root).and_then(|_| Ok(root.present()?));
+        drawn.map_err(|e| PlotError::Draw {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+    }
+    crate::checkpoint::write_file_atomic(path, true, |f| {
+        f.write_all(svg.as_bytes())
+            .map_err(|e| crate::checkpoint::WriteError::Io {
+                path: path.to_path_buf(),
+                message: format!("writing it: {e}"),
+            })
+    })?;
+    Ok(())
+}
+
+/// [`plot_curve`]: the name the runner calls it by (the write is atomic either way).
+pub fn plot_curve_atomic(rows: &[Row], title: &str, path: &Path) -> Result<(), PlotError> {
+    plot_curve(rows, title, path)
 }
 
 /// Learning curve: success-rate moving average, episode reward and mean max-Q against
-/// episode, as an SVG (no fonts needed).
-pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> {
+/// episode, as an SVG (no fonts needed), written atomically.
+pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> Result<(), PlotError> {
+    write_svg(path, (900, 720), |root| draw_curve(rows, title, root))
+}
+
+fn draw_curve(rows: &[Row], title: &str, root: &SvgArea) -> DrawResult {
     use plotters::prelude::*;
     // Several envs finish episodes slightly out of order; plot in episode order.
     let mut sorted = rows.to_vec();
     sorted.sort_by_key(|r| r.metrics.episode);
     let rows = &sorted[..];
-    let root = SVGBackend::new(path, (900, 720)).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(title, ("sans-serif", 20))?;
     let panels = root.split_evenly((3, 1));
@@ -321,6 +418,5 @@ pub fn plot_curve(rows: &[Row], title: &str, path: &Path) -> anyhow::Result<()> 
             }
         }
     }
-    root.present()?;
     Ok(())
 }

@@ -190,7 +190,7 @@ fn remove_finger(
     let (opts, ops) = (obs_options(&out.meta.layout), out.meta.layout.ops);
     let f = hand.finger(name)?.0.to_string();
     fingers.retain(|x| *x != f);
-    let new_layout = hand.layout(&fingers, &opts, ops)?;
+    let new_layout = hand.layout(fingers, &opts, ops)?;
     let old = out.meta.layout.clone();
     let src_in: Vec<Source> = new_layout
         .inputs

@@ -96,11 +96,13 @@ fn a_resume_refuses_a_metrics_csv_that_disagrees_with_its_checkpoint() {
             .unwrap()
             .to_string()
     };
-    let tamper: [(&str, fn(&str, &[String]) -> Vec<u8>, &str); 4] = [
+    /// The file's new bytes from its header and rows.
+    type Tamper = fn(&str, &[String]) -> Vec<u8>;
+    let tamper: [(&str, Tamper, &str); 4] = [
         (
             "rows deleted",
             |h, r| format!("{h}\n{}\n", [&r[..5], &r[16..]].concat().join("\n")).into_bytes(),
-            "episodes 5-15 have no row",
+            "episodes 5-15 first",
         ),
         (
             "a row duplicated",
@@ -109,7 +111,7 @@ fn a_resume_refuses_a_metrics_csv_that_disagrees_with_its_checkpoint() {
                 v.insert(7, r[3].clone());
                 format!("{h}\n{}\n", v.join("\n")).into_bytes()
             },
-            "two rows",
+            "appears twice",
         ),
         (
             "a forged row",

@@ -10,21 +10,14 @@ pub fn inspect(a: &InspectArgs, out: &Console) -> anyhow::Result<i32> {
         out.text(crate::pipeline::show::inspect_dir(&a.target, a.json)?)?;
         return Ok(0);
     }
-    let ck = Checkpoint::load(&a.target).map_err(bad_input)?;
+    let ck = Checkpoint::load_allowing_non_finite(&a.target).map_err(bad_input)?;
     let hash = file_hash(&a.target).map_err(bad_input)?;
     let name = a.target.display().to_string();
     if let Some(b) = &a.diff {
-        let other = Checkpoint::load(b).map_err(bad_input)?;
+        let other = Checkpoint::load_allowing_non_finite(b).map_err(bad_input)?;
         let d = crate::inspect::diff(&ck, &other);
         if a.json {
-            out.line(
-                serde_json::json!({
-                    "inputs_added": d.inputs_added, "inputs_removed": d.inputs_removed,
-                    "outputs_added": d.outputs_added, "outputs_removed": d.outputs_removed,
-                    "layers": d.layers.iter().map(|(i, n, w, bb)| serde_json::json!({"layer": i, "shared": n, "max_dw": w, "max_db": bb})).collect::<Vec<_>>(),
-                })
-                .to_string(),
-            )?;
+            out.line(crate::inspect::diff_json(&d).to_string())?;
         } else {
             out.text(crate::inspect::render_diff(
                 &d,

@@ -13,7 +13,8 @@ pub fn render_error(e: crate::render::RenderError) -> anyhow::Error {
         | R::Output { .. }
         | R::NoFfmpeg
         | R::BadSize(_)
-        | R::BadCamera(_) => bad_input(e),
+        | R::BadCamera(_)
+        | R::TooMuchWork(_) => bad_input(e),
         e => anyhow::Error::new(e),
     }
 }

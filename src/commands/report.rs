@@ -4,7 +4,7 @@
 use super::args::{load_curriculum, seeds_flag};
 use crate::console::Console;
 use crate::error::bad_input;
-use crate::report::SeedResult;
+use crate::report::StageReport;
 use std::path::Path;
 
 pub fn report(
@@ -24,6 +24,7 @@ pub fn report(
             root.display()
         )));
     }
+    crate::report::write_plots(&cur, &reports, &dir).map_err(bad_input)?;
     if json {
         out.line(serde_json::to_string_pretty(&reports)?)?;
         return Ok(0);
@@ -54,16 +55,9 @@ pub fn compare(
     let seeds = seeds_flag(seeds)?.unwrap_or_default();
     let (la, ra) = side(sides.a, &seeds, root)?;
     let (lb, rb) = side(sides.b, &seeds, root)?;
-    let c = crate::report::compare(&la, &ra, &lb, &rb, metric);
+    let c = crate::report::compare(&la, &ra, &lb, &rb, metric, root).map_err(bad_input)?;
     if let Some(p) = plot {
-        crate::report::plot_bands(
-            &[
-                (la.clone(), crate::report::curve_band(&ra, 5)),
-                (lb.clone(), crate::report::curve_band(&rb, 5)),
-            ],
-            &format!("{la} vs {lb} (IQM, 95% CI)"),
-            p,
-        )?;
+        crate::report::plot_comparison(&c, &ra, &rb, p).map_err(bad_input)?;
     }
     if json {
         out.line(serde_json::to_string_pretty(&c)?)?;
@@ -74,7 +68,7 @@ pub fn compare(
 }
 
 /// One side of a comparison: `FILE:STAGE` over the seeds.
-fn side(spec: &str, seeds: &[u64], root: &Path) -> anyhow::Result<(String, Vec<SeedResult>)> {
+fn side(spec: &str, seeds: &[u64], root: &Path) -> anyhow::Result<(String, StageReport)> {
     let (file, stage) = spec.rsplit_once(':').ok_or_else(|| {
         bad_input(format!(
             "`{spec}`: give FILE:STAGE, e.g. curricula/x.yaml:e9"
@@ -89,5 +83,5 @@ fn side(spec: &str, seeds: &[u64], root: &Path) -> anyhow::Result<(String, Vec<S
     }
     let curs = crate::report::seed_curricula(&cur, seeds)?;
     let r = crate::report::stage_report(&curs, root, stage)?;
-    Ok((format!("{}:{stage}", cur.name), r.seeds))
+    Ok((format!("{}:{stage}", cur.name), r))
 }

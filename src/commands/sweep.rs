@@ -74,10 +74,10 @@ pub fn sweep(a: &SweepArgs, out: &Console) -> anyhow::Result<i32> {
     let written = match source.output_error.take() {
         Some(e) => Err(e),
         // Every trial up to date: the outputs as the trials have them now.
-        None => output::write_all(&sw, &a.checkpoints, source.results()),
+        None => output::write_all(&sw, &a.checkpoints, source.results()).map_err(Into::into),
     };
     written.map_err(|e| bad_input(format!("the sweep's outputs: {e:#}")))?;
-    if !source.ancestors_until_not_met.is_empty() || report.blocked().len() > 0 {
+    if !source.ancestors_until_not_met.is_empty() || !report.blocked().is_empty() {
         let names = if source.ancestors_until_not_met.is_empty() {
             report.blocked()
         } else {

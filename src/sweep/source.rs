@@ -335,7 +335,7 @@ impl Source for SweepSource<'_> {
         if let Err(e) = output::write_all(self.sw, &self.root, &self.results) {
             crate::pipeline::interrupt::stop();
             self.exhausted = true;
-            self.output_error.get_or_insert(e);
+            self.output_error.get_or_insert(e.into());
         }
         self.report_trial(trial, console)
     }

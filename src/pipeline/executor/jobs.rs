@@ -306,12 +306,11 @@ pub fn arrays(
     indices: &[u32],
     cpus: &[usize],
 ) -> Vec<(Vec<usize>, Vec<Dep>)> {
-    let n = indices.len();
     let ndeps = parents.first().map_or(0, Vec::len);
     let same_cpus = cpus.iter().all(|&c| c == cpus[0]);
     let mut corr: Option<Vec<Dep>> = Some(Vec::new());
     for d in 0..ndeps {
-        let js: Vec<&Option<JobRef>> = (0..n).map(|i| &parents[i][d]).collect();
+        let js: Vec<&Option<JobRef>> = parents.iter().map(|p| &p[d]).collect();
         if js.iter().all(|j| j.is_none()) {
             continue;
         }
@@ -334,13 +333,13 @@ pub fn arrays(
         }
     }
     match corr {
-        Some(c) if same_cpus => vec![((0..n).collect(), c)],
+        Some(c) if same_cpus => vec![((0..indices.len()).collect(), c)],
         _ => {
             // ((dependencies, CPUs), positions)
             type Batch = ((Vec<Dep>, usize), Vec<usize>);
             let mut by: Vec<Batch> = Vec::new();
-            for i in 0..n {
-                let ds: Vec<Dep> = parents[i]
+            for (i, p) in parents.iter().enumerate() {
+                let ds: Vec<Dep> = p
                     .iter()
                     .flatten()
                     .map(|(id, x)| Dep::Task(id.clone(), *x))

@@ -130,10 +130,9 @@ impl<'a> Training<'a> {
         // Metrics continue from the resume point (rows after it were never checkpointed),
         // from a file that agrees with the checkpoint.
         let rows = if resume {
-            crate::metrics::resume_rows(&metrics_path, first_episode).map_err(|why| {
+            crate::metrics::resume_rows(&metrics_path, first_episode).map_err(|e| {
                 crate::error::bad_input(format!(
-                    "{}: {why}; it does not agree with latest.safetensors (episode {first_episode}). Move the stage's folder away, or rerun the stage with --force",
-                    metrics_path.display()
+                    "{e}; it does not agree with latest.safetensors (episode {first_episode}). Move the stage's folder away, or rerun the stage with --force"
                 ))
             })?
         } else {
@@ -282,7 +281,7 @@ impl<'a> Training<'a> {
             && train
                 .eval
                 .as_ref()
-                .is_some_and(|ev| ends || chunk_end % ev.every == 0);
+                .is_some_and(|ev| ends || chunk_end.is_multiple_of(ev.every));
         if eval_due {
             let at = if summary.stopped {
                 self.tally.finished
@@ -530,7 +529,7 @@ impl Tally<'_> {
         ));
         let log_every = (self.train.episodes / 20).max(1);
         if !self.console.has_bars()
-            && (m.episode % log_every == 0 || self.last_log.elapsed().as_secs() >= 30)
+            && (m.episode.is_multiple_of(log_every) || self.last_log.elapsed().as_secs() >= 30)
         {
             self.last_log = Instant::now();
             self.sr.log(
