@@ -1,7 +1,8 @@
 //! `GraspEnv`: one hand, its enabled fingers and a task, over one MuJoCo `Data`.
+use super::placement::{check_arm_axes, rest_height, Placement, Servo};
 use super::task::{GoalWithoutTouch, ObjectSpec, RewardKind, Rising, Shape, Task};
 use super::{Env, EnvError, StepOutcome};
-use crate::hand::{Hand, ObsOptions};
+use crate::hand::{Hand, ObsOptions, StartControl};
 use crate::layout::{op_names, op_sign, split_output, Layout};
 use crate::mujoco::{Data, GeomShape, MjError, Model, ObjKind};
 use rand::{Rng, SeedableRng};
@@ -16,11 +17,21 @@ pub const RISE_EPS: f64 = 1e-4;
 /// creeps it up by a fraction of a millimetre a step.
 pub const RECORD_EPS: f64 = 1e-3;
 
+/// One MJCF actuator an action moves: each op changes its control by `op * step`.
 #[derive(Debug, Clone)]
-struct Controlled {
+struct Member {
     actuator: usize,
+    /// Control units per op: the action's step in joint units times the servo's
+    /// control-per-target (1 for position servos) times the synergy weight (1 for a plain
+    /// actuator) times the arm axis' sign (the arm's `+` moves the hand up).
     step: f64,
     range: [f64; 2],
+}
+
+/// One action of the Layout (an actuator, or a synergy of several).
+#[derive(Debug, Clone)]
+struct Controlled {
+    members: Vec<Member>,
 }
 
 #[derive(Debug, Clone)]
@@ -58,13 +69,21 @@ pub struct GraspEnv {
     start_targets: Vec<f64>,
     /// Preshape joints: (qpos address, angle).
     preshape_qpos: Vec<(usize, f64)>,
+    /// `start_control: hold`: every actuator's start control holds its joint against
+    /// gravity (computed at each reset): (actuator, its joint's qpos and dof address, servo).
+    hold_start: Option<Vec<(usize, usize, usize, Servo)>>,
+    /// The arm's x/y controls at the episode start (shaking moves them about these).
+    arm_xy_home: [f64; 2],
     arm_z_qpos: usize,
+    /// The arm's z sign: qpos = sign * height.
+    arm_z_sign: f64,
     arm_z_act: usize,
-    arm_xy_act: [usize; 2],
+    /// The arm's x and y actuators, each with its control per metre of target (its
+    /// servo's control-per-target times its axis' sign), for shaking.
+    arm_xy_act: [(usize, f64); 2],
     object_body: usize,
     object_geom: usize,
-    object_qpos: usize,
-    object_home: [f64; 2],
+    placement: Placement,
     objects: Vec<ObjectChoice>,
     /// The next object index when objects are taken in turn (`take_variants_in_turn`).
     in_turn: Option<usize>,
@@ -159,17 +178,24 @@ impl GraspEnv {
         let arm_step = task.arm_step.unwrap_or(spec.arm_step);
         let mut controlled = Vec::new();
         for a in layout.actuators() {
-            let id = m.id(ObjKind::Actuator, &a)?;
-            let step = if a == spec.arm.z.actuator {
-                arm_step
+            let (step, sign) = if a == spec.arm.z.actuator {
+                (arm_step, spec.arm.z.sign)
             } else {
-                joint_step
+                (joint_step, 1.0)
             };
-            controlled.push(Controlled {
-                actuator: id,
-                step,
-                range: m.actuator_ctrlrange(id),
-            });
+            let members = hand
+                .action_members(&a)
+                .into_iter()
+                .map(|(name, weight)| {
+                    let id = m.id(ObjKind::Actuator, &name)?;
+                    Ok(Member {
+                        actuator: id,
+                        step: step * Servo::of(m, id).per_target() * weight * sign,
+                        range: m.actuator_ctrlrange(id),
+                    })
+                })
+                .collect::<Result<Vec<_>, MjError>>()?;
+            controlled.push(Controlled { members });
         }
         let distal = fingers
             .iter()
@@ -196,21 +222,30 @@ impl GraspEnv {
             }
             preshape_qpos.push((m.jnt_qposadr(jid), *angle));
         }
+        // The joint each actuator drives (by its transmission) starts at its preshape
+        // angle or its reference position; so does the actuator's target.
+        let mut hold = Vec::new();
         for (a, target) in start_targets.iter_mut().enumerate() {
-            let name = m.name(ObjKind::Actuator, a).unwrap_or_default();
-            let joint = name.strip_prefix("A_").unwrap_or(&name).to_string();
             let r = m.actuator_ctrlrange(a);
-            let v = match preshape.get(&joint) {
-                Some(v) => *v,
-                None => m
-                    .id(ObjKind::Joint, &joint)
-                    .map(|j| qpos0[m.jnt_qposadr(j)])
-                    .unwrap_or(0.0),
+            let joint = m.actuator_joint(a);
+            let v = match joint {
+                Some(j) => {
+                    let name = m.name(ObjKind::Joint, j).unwrap_or_default();
+                    match preshape.get(&name) {
+                        Some(v) => *v,
+                        None => qpos0[m.jnt_qposadr(j)],
+                    }
+                }
+                None => 0.0,
             };
             *target = v.clamp(r[0], r[1]);
+            if let Some(j) = joint {
+                hold.push((a, m.jnt_qposadr(j), m.jnt_dofadr(j), Servo::of(m, a)));
+            }
         }
         let arm_z_joint = m.id(ObjKind::Joint, &spec.arm.z.joint)?;
-        let [zlo, zhi] = m.jnt_range(arm_z_joint);
+        let arm_z_sign = spec.arm.z.sign;
+        let [zlo, zhi] = hand.arm_height_range(m)?;
         if task.start_height.lo() < zlo || task.start_height.hi() > zhi {
             return Err(BuildError::Task(format!(
                 "task.start_height: {} is outside the arm's height range [{zlo}, {zhi}] m of hand `{}`",
@@ -218,7 +253,14 @@ impl GraspEnv {
             )));
         }
         let object_body = m.id(ObjKind::Body, &spec.object.body)?;
-        let home = m.body_pos(object_body);
+        data.forward()?;
+        check_arm_axes(hand, &data)?;
+        let placement = Placement::new(hand, &data)?;
+        let arm_xy_act = [&spec.arm.x, &spec.arm.y].map(|ja| {
+            m.id(ObjKind::Actuator, &ja.actuator)
+                .map(|id| (id, Servo::of(m, id).per_target() * ja.sign))
+        });
+        let arm_xy_act = [arm_xy_act[0].clone()?, arm_xy_act[1].clone()?];
         let mut objects = Vec::new();
         for o in task.object.options() {
             let (size, density) = match &o {
@@ -253,16 +295,15 @@ impl GraspEnv {
             controlled,
             start_targets,
             preshape_qpos,
+            hold_start: (spec.start_control == StartControl::Hold).then_some(hold),
+            arm_xy_home: [0.0; 2],
             arm_z_qpos: m.jnt_qposadr(arm_z_joint),
+            arm_z_sign,
             arm_z_act: m.id(ObjKind::Actuator, &spec.arm.z.actuator)?,
-            arm_xy_act: [
-                m.id(ObjKind::Actuator, &spec.arm.x.actuator)?,
-                m.id(ObjKind::Actuator, &spec.arm.y.actuator)?,
-            ],
+            arm_xy_act,
             object_body,
             object_geom: m.id(ObjKind::Geom, &spec.object.geom)?,
-            object_qpos: m.jnt_qposadr(m.id(ObjKind::Joint, &spec.object.joint)?),
-            object_home: [home[0], home[1]],
+            placement,
             objects,
             in_turn: None,
             current: None,
@@ -304,12 +345,16 @@ impl GraspEnv {
     pub fn object_pos(&self) -> [f64; 3] {
         self.data.xpos(self.object_body)
     }
-    /// Current targets of the controlled actuators (Layout actuator order).
+    /// Current controls of the Layout's actions (in its order; a synergy's first actuator).
     pub fn targets(&self) -> Vec<f64> {
         self.controlled
             .iter()
-            .map(|c| self.data.ctrl()[c.actuator])
+            .map(|c| self.data.ctrl()[c.members[0].actuator])
             .collect()
+    }
+    /// The table top's height under the object (world z), read from the model.
+    pub fn table_z(&self) -> f64 {
+        self.placement.table_z
     }
     /// Raw value of a sensor by name (for tests and diagnostics).
     pub fn sensor(&self, name: &str) -> Result<f64, MjError> {
@@ -447,15 +492,15 @@ impl Env for GraspEnv {
             self.data.set_const()?;
             self.current = Some(pick);
         }
-        let half = self.objects[pick].shape.half_height();
-        let oq = self.object_qpos;
-        let [hx, hy] = self.object_home;
+        let z = rest_height(self.placement.table_z, &self.objects[pick].shape);
+        let [hx, hy] = self.placement.home;
         let arm_q = self.arm_z_qpos;
+        let arm_qpos = self.arm_z_sign * start_z;
         let preshape = self.preshape_qpos.clone();
         {
             let q = self.data.qpos_mut();
-            q[oq..oq + 7].copy_from_slice(&[hx + dx, hy + dy, half + 0.0005, 1.0, 0.0, 0.0, 0.0]);
-            q[arm_q] = start_z;
+            self.placement.place(q, [hx + dx, hy + dy, z]);
+            q[arm_q] = arm_qpos;
             for (adr, v) in preshape {
                 q[adr] = v;
             }
@@ -465,8 +510,18 @@ impl Env for GraspEnv {
         }
         let rz = self.data.model().actuator_ctrlrange(self.arm_z_act);
         self.data
-            .set_ctrl(self.arm_z_act, start_z.clamp(rz[0], rz[1]))?;
+            .set_ctrl(self.arm_z_act, arm_qpos.clamp(rz[0], rz[1]))?;
         self.data.forward()?;
+        if let Some(hold) = &self.hold_start {
+            // Each control holds its joint where it starts, against gravity.
+            for &(a, qadr, dadr, servo) in hold {
+                let (q, f) = (self.data.qpos()[qadr], self.data.qfrc_bias()[dadr]);
+                let r = self.data.model().actuator_ctrlrange(a);
+                self.data.set_ctrl(a, servo.hold(q, f).clamp(r[0], r[1]))?;
+            }
+        }
+        let ctrl = self.data.ctrl();
+        self.arm_xy_home = self.arm_xy_act.map(|(a, _)| ctrl[a]);
         // Let the coupled joints and the object settle (0.1 s) before the first observation.
         self.data.step_n(50)?;
         self.t = 0;
@@ -483,25 +538,28 @@ impl Env for GraspEnv {
         let ops = self.layout.ops;
         for &a in actions {
             let g = a / ops;
-            let Some(c) = self.controlled.get(g).cloned() else {
+            let Some(c) = self.controlled.get(g) else {
                 return Err(EnvError::Other(format!(
                     "action {a} out of range (layout has {} outputs)",
                     self.layout.n_outputs()
                 )));
             };
             let sign = op_sign(op_names(ops)[a % ops]).expect("valid op");
-            let cur = self.data.ctrl()[c.actuator];
-            self.data.set_ctrl(
-                c.actuator,
-                (cur + sign * c.step).clamp(c.range[0], c.range[1]),
-            )?;
+            for m in &c.members {
+                let cur = self.data.ctrl()[m.actuator];
+                self.data.set_ctrl(
+                    m.actuator,
+                    (cur + sign * m.step).clamp(m.range[0], m.range[1]),
+                )?;
+            }
         }
         if let Some(sh) = &self.task.shaking {
             if self.data.xpos(self.object_body)[2] > sh.above && self.t.is_multiple_of(sh.period) {
                 let amp = sh.amplitude;
-                for &a in &self.arm_xy_act.clone() {
+                // The arm's x/y targets jump to their episode-start target plus the noise.
+                for ((a, per_m), home) in self.arm_xy_act.into_iter().zip(self.arm_xy_home) {
                     let noise = self.rng.gen_range(-amp..=amp);
-                    self.data.set_ctrl(a, noise)?;
+                    self.data.set_ctrl(a, home + per_m * noise)?;
                 }
             }
         }

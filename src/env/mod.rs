@@ -3,6 +3,7 @@
 use crate::layout::Layout;
 
 pub mod grasp;
+pub mod placement;
 pub mod pool;
 pub mod scripted;
 pub mod task;

@@ -248,6 +248,31 @@ impl Data {
         [x[3 * g], x[3 * g + 1], x[3 * g + 2]]
     }
 
+    /// World axis of joint `j` (valid after a step or `forward`).
+    pub fn xaxis(&self, j: usize) -> [f64; 3] {
+        let x = self.arr(self.raw().xaxis, 3 * self.model.njnt());
+        [x[3 * j], x[3 * j + 1], x[3 * j + 2]]
+    }
+
+    /// Bias forces (gravity, Coriolis) per degree of freedom (valid after `forward`).
+    pub fn qfrc_bias(&self) -> &[f64] {
+        self.arr(self.raw().qfrc_bias, self.model.nv())
+    }
+
+    /// Orientation of geom `g` as a row-major 3x3 matrix.
+    pub fn geom_xmat(&self, g: usize) -> [f64; 9] {
+        let x = self.arr(self.raw().geom_xmat, 9 * self.model.ngeom());
+        let mut m = [0.0; 9];
+        m.copy_from_slice(&x[9 * g..9 * g + 9]);
+        m
+    }
+
+    /// World position of site `s`.
+    pub fn site_xpos(&self, s: usize) -> [f64; 3] {
+        let x = self.arr(self.raw().site_xpos, 3 * self.model.nsite());
+        [x[3 * s], x[3 * s + 1], x[3 * s + 2]]
+    }
+
     /// Number of active contacts.
     pub fn ncon(&self) -> usize {
         self.raw().ncon as usize

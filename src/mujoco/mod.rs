@@ -23,7 +23,7 @@ mod model;
 mod render;
 
 pub use data::{Data, StepReport};
-pub use model::{GeomShape, Model, ObjKind};
+pub use model::{GeomShape, JointType, Model, ObjKind};
 pub use render::{gl_available, Camera, RenderError, Renderer, RgbImage, MAX_SIDE};
 
 use std::ffi::{c_char, c_int, CStr};

@@ -177,6 +177,26 @@ impl GeomShape {
     }
 }
 
+/// A joint's type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointType {
+    Free,
+    Ball,
+    Slide,
+    Hinge,
+}
+
+impl fmt::Display for JointType {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            JointType::Free => "free",
+            JointType::Ball => "ball",
+            JointType::Slide => "slide",
+            JointType::Hinge => "hinge",
+        })
+    }
+}
+
 /// An owned, compiled MuJoCo model.
 pub struct Model {
     ptr: NonNull<ffi::mjModel>,
@@ -486,6 +506,130 @@ impl Model {
     /// Mass of body `b`.
     pub fn body_mass(&self, b: usize) -> f64 {
         self.slice(self.raw().body_mass, self.nbody())[b]
+    }
+
+    /// Joint `j`'s type.
+    pub fn jnt_type(&self, j: usize) -> JointType {
+        match self.slice(self.raw().jnt_type, self.njnt())[j] as u32 {
+            ffi::mjtJoint__mjJNT_FREE => JointType::Free,
+            ffi::mjtJoint__mjJNT_BALL => JointType::Ball,
+            ffi::mjtJoint__mjJNT_SLIDE => JointType::Slide,
+            _ => JointType::Hinge,
+        }
+    }
+
+    /// Joint `j`'s axis in its body's frame.
+    pub fn jnt_axis(&self, j: usize) -> [f64; 3] {
+        let a = self.slice(self.raw().jnt_axis, 3 * self.njnt());
+        [a[3 * j], a[3 * j + 1], a[3 * j + 2]]
+    }
+
+    /// The body joint `j` moves.
+    pub fn jnt_bodyid(&self, j: usize) -> usize {
+        self.slice(self.raw().jnt_bodyid, self.njnt())[j] as usize
+    }
+
+    /// Whether joint `j` has limits.
+    pub fn jnt_limited(&self, j: usize) -> bool {
+        self.slice(self.raw().jnt_limited, self.njnt())[j] != 0
+    }
+
+    /// The joints of body `b` (ids, in model order).
+    pub fn body_joints(&self, b: usize) -> std::ops::Range<usize> {
+        let adr = self.slice(self.raw().body_jntadr, self.nbody())[b];
+        let num = self.slice(self.raw().body_jntnum, self.nbody())[b];
+        if adr < 0 {
+            return 0..0;
+        }
+        adr as usize..(adr + num) as usize
+    }
+
+    /// The geoms of body `b` (ids, in model order).
+    pub fn body_geoms(&self, b: usize) -> std::ops::Range<usize> {
+        let adr = self.slice(self.raw().body_geomadr, self.nbody())[b];
+        let num = self.slice(self.raw().body_geomnum, self.nbody())[b];
+        if adr < 0 {
+            return 0..0;
+        }
+        adr as usize..(adr + num) as usize
+    }
+
+    /// Body `b`'s parent (the world body 0 is its own parent).
+    pub fn body_parentid(&self, b: usize) -> usize {
+        self.slice(self.raw().body_parentid, self.nbody())[b] as usize
+    }
+
+    /// The body `b` is welded to: 0 for a body that cannot move relative to the world.
+    pub fn body_weldid(&self, b: usize) -> usize {
+        self.slice(self.raw().body_weldid, self.nbody())[b] as usize
+    }
+
+    /// The body geom `g` belongs to.
+    pub fn geom_bodyid(&self, g: usize) -> usize {
+        self.slice(self.raw().geom_bodyid, self.ngeom())[g] as usize
+    }
+
+    /// Whether geom `g` is a plane.
+    pub fn geom_is_plane(&self, g: usize) -> bool {
+        self.slice(self.raw().geom_type, self.ngeom())[g] as u32 == ffi::mjtGeom__mjGEOM_PLANE
+    }
+
+    /// Geom `g`'s size parameters (MuJoCo's convention for its type).
+    pub fn geom_size(&self, g: usize) -> [f64; 3] {
+        let s = self.slice(self.raw().geom_size, 3 * self.ngeom());
+        [s[3 * g], s[3 * g + 1], s[3 * g + 2]]
+    }
+
+    /// Whether geom `g` can collide with anything (contype or conaffinity non-zero).
+    pub fn geom_collides(&self, g: usize) -> bool {
+        let n = self.ngeom();
+        self.slice(self.raw().geom_contype, n)[g] != 0
+            || self.slice(self.raw().geom_conaffinity, n)[g] != 0
+    }
+
+    /// The joint actuator `a` drives, if its transmission is a joint.
+    pub fn actuator_joint(&self, a: usize) -> Option<usize> {
+        let nu = self.nu();
+        let t = self.slice(self.raw().actuator_trntype, nu)[a] as u32;
+        let id = self.slice(self.raw().actuator_trnid, 2 * nu)[2 * a];
+        (t == ffi::mjtTrn__mjTRN_JOINT && id >= 0).then_some(id as usize)
+    }
+
+    /// Actuator `a` as an affine servo: `(gain, bias0, bias1, gear)` with force
+    /// `gain * ctrl + bias0 + bias1 * length`, length = `gear * q` for a joint transmission.
+    /// None unless it has no activation dynamics, a fixed gain and an affine (or no) bias.
+    pub fn actuator_affine(&self, a: usize) -> Option<[f64; 4]> {
+        let nu = self.nu();
+        let r = self.raw();
+        let dyn_ = self.slice(r.actuator_dyntype, nu)[a] as u32;
+        let gain = self.slice(r.actuator_gaintype, nu)[a] as u32;
+        let bias = self.slice(r.actuator_biastype, nu)[a] as u32;
+        if dyn_ != ffi::mjtDyn__mjDYN_NONE
+            || gain != ffi::mjtGain__mjGAIN_FIXED
+            || !(bias == ffi::mjtBias__mjBIAS_NONE || bias == ffi::mjtBias__mjBIAS_AFFINE)
+        {
+            return None;
+        }
+        let n = ffi::mjNGAIN as usize;
+        let g = &self.slice(r.actuator_gainprm, n * nu)[n * a..n * a + n];
+        let nb = ffi::mjNBIAS as usize;
+        let b = &self.slice(r.actuator_biasprm, nb * nu)[nb * a..nb * a + nb];
+        let gear = self.slice(r.actuator_gear, 6 * nu)[6 * a];
+        Some(if bias == ffi::mjtBias__mjBIAS_AFFINE {
+            [g[0], b[0], b[1], gear]
+        } else {
+            [g[0], 0.0, 0.0, gear]
+        })
+    }
+
+    /// Site `s`'s visual group.
+    pub fn site_group(&self, s: usize) -> usize {
+        self.slice(self.raw().site_group, self.nsite())[s].max(0) as usize
+    }
+
+    /// Whether sensor `s` is a touch sensor.
+    pub fn sensor_is_touch(&self, s: usize) -> bool {
+        self.slice(self.raw().sensor_type, self.nsensor())[s] as u32 == ffi::mjtSensor__mjSENS_TOUCH
     }
 
     /// Mutable access for `Data::set_const`.
