@@ -265,28 +265,15 @@ fn env_check(target: &Path) -> anyhow::Result<i32> {
             f.touch.join(" ")
         );
     }
-    let c = &hand.spec.check;
-    let layout = hand.layout(&c.fingers, &Default::default(), c.task.ops)?;
-    println!(
-        "\nscripted lift with fingers [{}]: layout {} inputs / {} outputs",
-        c.fingers.join(", "),
-        layout.n_inputs(),
-        layout.n_outputs()
-    );
-    let (env, o, t) =
-        crate::env::scripted::hand_check_with(&hand, model, 0).context("scripted check")?;
-    let z = env.object_pos()[2];
-    println!(
-        "  {} after {t} steps: object at z = {z:.3} m (goal {:.3}){}",
-        if o.success { "LIFTED" } else { "FAILED" },
-        c.task.goal_height,
-        if o.unstable {
-            ", simulation unstable"
-        } else {
-            ""
-        }
-    );
-    Ok(if o.success { 0 } else { 1 })
+    let reports = crate::env::scripted::hand_checks(&hand, model, 0).context("scripted check")?;
+    for r in &reports {
+        println!("\n{r}");
+    }
+    Ok(if reports.iter().all(|r| r.success) {
+        0
+    } else {
+        1
+    })
 }
 
 fn print_model(m: &Model) {

@@ -173,6 +173,47 @@ pub struct ScriptedCheck {
     pub descend_steps: usize,
     #[serde(default)]
     pub task: crate::env::Task,
+    /// More scripted lifts `env check` runs after this one (e.g. with another finger):
+    /// each key left out is this check's.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub also: Vec<CheckVariant>,
+}
+
+/// A further scripted lift: the keys it gives replace the main check's.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CheckVariant {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingers: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub close: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub close_steps: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub descend_steps: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task: Option<crate::env::Task>,
+}
+
+impl ScriptedCheck {
+    /// This check and each of its `also` variants, every one complete.
+    pub fn all(&self) -> Vec<ScriptedCheck> {
+        let mut out = vec![ScriptedCheck {
+            also: Vec::new(),
+            ..self.clone()
+        }];
+        for v in &self.also {
+            out.push(ScriptedCheck {
+                fingers: v.fingers.clone().unwrap_or_else(|| self.fingers.clone()),
+                close: v.close.clone().unwrap_or_else(|| self.close.clone()),
+                close_steps: v.close_steps.unwrap_or(self.close_steps),
+                descend_steps: v.descend_steps.unwrap_or(self.descend_steps),
+                task: v.task.clone().unwrap_or_else(|| self.task.clone()),
+                also: Vec::new(),
+            });
+        }
+        out
+    }
 }
 
 /// A loaded, validated hand.
@@ -388,9 +429,16 @@ impl Hand {
             }
         }
         let is_synergy = |a: &str| s.synergies.get(a).is_some();
-        for a in &s.check.close {
-            if !is_synergy(a) {
-                want(ObjKind::Actuator, a, "check.close".into());
+        for (i, c) in s.check.all().iter().enumerate() {
+            let key = if i == 0 {
+                "check.close".to_string()
+            } else {
+                format!("check.also[{}].close", i - 1)
+            };
+            for a in &c.close {
+                if !is_synergy(a) {
+                    want(ObjKind::Actuator, a, key.clone());
+                }
             }
         }
         for j in s.preshape.keys() {

@@ -1,6 +1,6 @@
 //! Open-loop scripted controllers: prove a task is physically solvable before learning.
 use super::{Env, EnvError, GraspEnv, StepOutcome};
-use crate::hand::Hand;
+use crate::hand::{Hand, ScriptedCheck};
 use crate::mujoco::Model;
 use std::sync::Arc;
 
@@ -58,9 +58,84 @@ pub fn hand_check_with(
     model: Arc<Model>,
     seed: u64,
 ) -> Result<(GraspEnv, StepOutcome, usize), super::grasp::BuildError> {
-    let c = &hand.spec.check;
+    run_check(hand, model, &hand.spec.check, seed)
+}
+
+/// One scripted lift (a `check` or one of its `also` variants) on a fresh env.
+pub fn run_check(
+    hand: &Hand,
+    model: Arc<Model>,
+    c: &ScriptedCheck,
+    seed: u64,
+) -> Result<(GraspEnv, StepOutcome, usize), super::grasp::BuildError> {
     let mut env = GraspEnv::new(hand, model, &c.fingers, &c.task, seed)?;
     let (o, t) = close_then_lift(&mut env, c.descend_steps, &c.close, c.close_steps)
         .map_err(|e| super::grasp::BuildError::Task(e.to_string()))?;
     Ok((env, o, t))
+}
+
+/// What one scripted lift of `env check` did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckReport {
+    pub fingers: Vec<String>,
+    pub inputs: usize,
+    pub outputs: usize,
+    pub success: bool,
+    pub unstable: bool,
+    pub steps: usize,
+    /// The object's centre height at the end, and the goal.
+    pub object_z: f64,
+    pub goal: f64,
+}
+
+impl std::fmt::Display for CheckReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "scripted lift with fingers [{}]: layout {} inputs / {} outputs",
+            self.fingers.join(", "),
+            self.inputs,
+            self.outputs
+        )?;
+        write!(
+            f,
+            "  {} after {} steps: object at z = {:.3} m (goal {:.3}){}",
+            if self.success { "LIFTED" } else { "FAILED" },
+            self.steps,
+            self.object_z,
+            self.goal,
+            if self.unstable {
+                ", simulation unstable"
+            } else {
+                ""
+            }
+        )
+    }
+}
+
+/// Every scripted lift of the hand's `check` (the main one, then each `also`).
+pub fn hand_checks(
+    hand: &Hand,
+    model: Arc<Model>,
+    seed: u64,
+) -> Result<Vec<CheckReport>, super::grasp::BuildError> {
+    hand.spec
+        .check
+        .all()
+        .iter()
+        .map(|c| {
+            let (env, o, t) = run_check(hand, model.clone(), c, seed)?;
+            let l = env.layout();
+            Ok(CheckReport {
+                fingers: hand.resolve_fingers(&c.fingers)?,
+                inputs: l.n_inputs(),
+                outputs: l.n_outputs(),
+                success: o.success,
+                unstable: o.unstable,
+                steps: t,
+                object_z: env.object_pos()[2],
+                goal: c.task.goal_height,
+            })
+        })
+        .collect()
 }

@@ -196,9 +196,15 @@ impl Renderer {
             ffi::mjr_defaultContext(&mut *context);
             ffi::mjv_defaultOption(&mut option);
         }
-        // Sites (touch sensors) in group 0 are drawn; make sure groups 0-2 are on.
+        // Sites (touch sensors) in group 0 are drawn; make sure groups 0-2 are on, and
+        // the group of every touch sensor's site (ADROIT keeps them in group 4).
         for g in option.sitegroup.iter_mut().take(3) {
             *g = 1;
+        }
+        for (_, site, _) in m.touch_sites() {
+            if let Some(g) = option.sitegroup.get_mut(m.site_group(site)) {
+                *g = 1;
+            }
         }
         // SAFETY: `m` is a valid model, `scene` a defaulted scene; errors are caught.
         if unsafe { cur_make_scene(m.as_ptr(), &mut *scene, 2000) } != 0 {
