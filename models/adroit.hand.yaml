@@ -20,10 +20,19 @@ table: {body: table}
 # start control is the one that holds its joint where the episode starts.
 start_control: hold
 other_touch: [ST_Tch_ffmetacarpal, ST_Tch_mfmetacarpal, ST_Tch_rfmetacarpal, ST_Tch_lfmetacarpal, ST_Tch_thmetacarpal, ST_Tch_palm]
+# Held at these targets at the start of every episode unless the task overrides: the
+# forearm tilted down (ARRx) and moved over the ball (ARTz forward, ARTx sideways) so that
+# the ball sits between the index and middle fingertips (pre-bent at the MCP) in front
+# and the thumb tip, swept under the palm, behind it.
 preshape:
   ARRx: 0.25
-  ARTz: 0.08
+  ARTz: 0.173
+  ARTx: -0.033
   THJ4: 0.0
+  THJ3: 1.2
+  THJ1: -0.5
+  FFJ2: 0.6
+  MFJ2: 0.6
 joint_step: 0.05
 arm_step: 0.01
 object_sizes:
@@ -39,12 +48,19 @@ synergies:
   middle_close: {A_MFJ2: 1.0, A_MFJ1: 1.0, A_MFJ0: 1.0}
   ring_close: {A_RFJ2: 1.0, A_RFJ1: 1.0, A_RFJ0: 1.0}
   little_close: {A_LFJ2: 1.0, A_LFJ1: 1.0, A_LFJ0: 1.0}
+# The scripted lifts `curriculum env check adroit` runs (and the tests): from the start
+# height 0.1 descend 10 arm steps (the arm rests on the bottom of its range, ARTy 0, with
+# the fingertips beside the ball), close, lift.
 check:
   fingers: [thumb, index]
-  descend_steps: 7
+  descend_steps: 10
   close: [index_close, thumb_close]
   close_steps: 30
-  task: {object: sphere, start_height: 0.1, goal_height: 0.2, steps: 300}
+  task: {object: sphere, start_height: 0.1, goal_height: 0.15, steps: 300}
+  also:
+    - fingers: [thumb, index, middle]
+      close: [index_close, middle_close, thumb_close]
+      close_steps: 30
 fingers:
   thumb:
     joints: [THJ4, THJ3, THJ2, THJ1, THJ0]
