@@ -12,8 +12,8 @@
 # The goal is the ball's centre 15 cm above the table (11.5 cm of lift): ARTy stops at
 # 0.2, so a grasp at the bottom can raise the ball to about 0.19.
 # Learning settings as mpl_two_to_three.yaml (simultaneous mode, Polyak targets, record
-# rising, three-step returns from E10 on); episodes of 200 steps (the scripted lift takes
-# 65).
+# rising, three-step returns from E10 on); episodes of 150 agent steps (the scripted lift
+# takes 65).
 name: adroit_two_to_three
 hand: adroit
 seed: 1
@@ -30,7 +30,7 @@ defaults:
     target_tau: 0.005
     learning_starts: 2000
     epsilon: {start: 1.0, end: 0.02, decay: linear, over_episodes: 800}
-  task: {object: sphere, start_height: 0.1, goal_height: 0.15, steps: 200, rising: record}
+  task: {object: sphere, start_height: 0.1, goal_height: 0.15, steps: 150, rising: record}
 stages:
   e8_two_finger:
     fingers: [thumb, index]
