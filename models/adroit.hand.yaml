@@ -34,7 +34,7 @@ preshape:
   FFJ2: 0.6
   MFJ2: 0.6
 joint_step: 0.05
-arm_step: 0.01
+arm_step: 0.02
 object_sizes:
   sphere: [0.035]
   cube: [0.03]
@@ -49,11 +49,11 @@ synergies:
   ring_close: {A_RFJ2: 1.0, A_RFJ1: 1.0, A_RFJ0: 1.0}
   little_close: {A_LFJ2: 1.0, A_LFJ1: 1.0, A_LFJ0: 1.0}
 # The scripted lifts `curriculum env check adroit` runs (and the tests): from the start
-# height 0.1 descend 10 arm steps (the arm rests on the bottom of its range, ARTy 0, with
+# height 0.1 descend 5 arm steps (the arm rests on the bottom of its range, ARTy 0, with
 # the fingertips beside the ball), close, lift.
 check:
   fingers: [thumb, index]
-  descend_steps: 10
+  descend_steps: 5
   close: [index_close, thumb_close]
   close_steps: 30
   task: {object: sphere, start_height: 0.1, goal_height: 0.15, steps: 300}

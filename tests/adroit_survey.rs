@@ -69,7 +69,7 @@ fn curriculum_task() -> (Vec<ObjectSpec>, [f64; 2], f64) {
     (task.object.options(), range, task.goal_height)
 }
 
-fn attempt(e: &mut GraspEnv, start: f64, three: bool, s: &Setting) -> (bool, f64) {
+fn attempt(e: &mut GraspEnv, start: f64, arm_step: f64, three: bool, s: &Setting) -> (bool, f64) {
     let l = e.layout().clone();
     let o = |n: &str| l.output_index(n).unwrap_or_else(|| panic!("no output {n}"));
     let mut closers = vec![o("index_close:+")];
@@ -81,7 +81,7 @@ fn attempt(e: &mut GraspEnv, start: f64, three: bool, s: &Setting) -> (bool, f64
     } else {
         closers.push(o("thumb_close:+"));
     }
-    let descend = (start / 0.01).round() as usize + s.extra;
+    let descend = (start / arm_step).round() as usize + s.extra;
     let mut obs = vec![0.0; l.n_inputs()];
     e.reset(&mut obs).expect("reset");
     for t in 0..descend + s.close_steps + LIFT_STEPS {
@@ -131,7 +131,7 @@ fn scripted_grasp_lifts_every_shape_from_every_start_height_with_two_and_three_f
                 let mut e = GraspEnv::new(&hand, model.clone(), &f, &task, 7).expect("env");
                 let mut last = 0.0;
                 let found = settings().into_iter().find(|s| {
-                    let (ok, z) = attempt(&mut e, start, fingers.len() == 3, s);
+                    let (ok, z) = attempt(&mut e, start, hand.spec.arm_step, fingers.len() == 3, s);
                     last = z;
                     ok
                 });

@@ -114,7 +114,7 @@ fn adroit_ball_is_placed_on_the_table_by_its_slide_joints() {
 }
 
 #[test]
-fn adroit_arm_holds_its_start_height_and_steps_about_a_centimetre() {
+fn adroit_arm_holds_its_start_height_and_steps_by_arm_step() {
     let hand = adroit();
     let model = Arc::new(hand.load_model().unwrap());
     for start in [0.1, 0.16] {
@@ -147,10 +147,11 @@ fn adroit_arm_holds_its_start_height_and_steps_about_a_centimetre() {
         for _ in 0..40 {
             e.step(&[keep], &mut obs).unwrap();
         }
+        // Each step moves the arm's target by the hand's arm_step (its control by 0.4 of it).
         let dz = z - qpos(&e, "ARTy");
-        println!("start {start}: 3 steps down moved {dz} m");
+        let want = 3.0 * hand.spec.arm_step;
         assert!(
-            (dz - 0.03).abs() < 0.006,
+            (dz - want).abs() < 0.2 * want,
             "start {start}: 3 steps down moved {dz} m"
         );
     }
