@@ -955,8 +955,7 @@ fn parse_with_seed(
                         ));
                     }
                 }
-                if let Ok(z) = m.id(crate::mujoco::ObjKind::Joint, &hand.spec.arm.z.joint) {
-                    let [lo, hi] = m.jnt_range(z);
+                if let Ok([lo, hi]) = hand.arm_height_range(m) {
                     if task.start_height.lo() < lo || task.start_height.hi() > hi {
                         return Err(e(
                             "task.start_height",
