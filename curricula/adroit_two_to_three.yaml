@@ -6,14 +6,16 @@
 #   `copy`: its columns and rows copy the index finger's); the three-finger lift where
 #   rising and the goal only count while all three fingertips touch (E14); then hold
 #   under shaking (E15), next to the two-finger network under the same shaking.
-# Each finger closes by one synergy (`index_close` moves FFJ2, FFJ1 and FFJ0 together),
-# and has one per-joint action (abduction, or the thumb's rotation); the arm moves up and
-# down (ARTy). Start heights are ARTy positions: at 0 the fingertips are beside the ball.
+# Each finger closes by one synergy (`index_close` moves FFJ2, FFJ1 and FFJ0 together);
+# index and middle also have a per-joint action (abduction); the arm moves up and down
+# (ARTy). Start heights are ARTy positions: at 0 the fingertips are beside the ball.
 # The goal is the ball's centre 15 cm above the table (11.5 cm of lift): ARTy stops at
 # 0.2, so a grasp at the bottom can raise the ball to about 0.19.
 # Learning settings as mpl_two_to_three.yaml (simultaneous mode, Polyak targets, record
-# rising, three-step returns from E10 on); episodes of 150 agent steps (the scripted lift
-# takes 65).
+# rising), with three-step returns from E8 on (ADROIT's arm follows a step about 15 agent
+# steps late) and inputs scaled to [0, 1] (`scale_inputs`); episodes of 150 agent steps
+# (the scripted lift takes 53). With one-step returns and raw inputs, seed 1's E8 reached
+# 20-30% success while exploring by episode 900 but its greedy network stayed at 0-10%.
 name: adroit_two_to_three
 hand: adroit
 seed: 1
@@ -29,8 +31,9 @@ defaults:
     replay_period: 4
     target_tau: 0.005
     learning_starts: 2000
+    n_step: 3
     epsilon: {start: 1.0, end: 0.02, decay: linear, over_episodes: 800}
-  task: {object: sphere, start_height: 0.1, goal_height: 0.15, steps: 150, rising: record}
+  task: {object: sphere, start_height: 0.1, goal_height: 0.15, steps: 150, rising: record, scale_inputs: true}
 stages:
   e8_two_finger:
     fingers: [thumb, index]

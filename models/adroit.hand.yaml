@@ -64,7 +64,7 @@ check:
 fingers:
   thumb:
     joints: [THJ4, THJ3, THJ2, THJ1, THJ0]
-    actuators: [A_THJ4, thumb_close]
+    actuators: [thumb_close]
     touch: [ST_Tch_thproximal, ST_Tch_thmiddle, ST_Tch_thtip]
     distal: ST_Tch_thtip
   index:

@@ -194,7 +194,7 @@ fn a_synergy_moves_every_actuator_it_lists_and_a_joint_action_only_its_own() {
     // The Layout names the synergy as one actuator group.
     assert_eq!(
         l.actuators(),
-        vec!["A_THJ4", "thumb_close", "A_FFJ3", "index_close", "A_ARTy"]
+        vec!["thumb_close", "A_FFJ3", "index_close", "A_ARTy"]
     );
 }
 
