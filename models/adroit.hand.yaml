@@ -19,6 +19,9 @@ table: {body: table}
 # ADROIT's arm servos are springs (force 500 ctrl - 200 q) carrying a 4.9 kg arm: each
 # start control is the one that holds its joint where the episode starts.
 start_control: hold
+# Targets stay within each joint's range: at the bottom of ARTy's range more `-` would
+# wind the arm's target down out of sight of the observation (it sees only ARTy).
+target_range: joint
 other_touch: [ST_Tch_ffmetacarpal, ST_Tch_mfmetacarpal, ST_Tch_rfmetacarpal, ST_Tch_lfmetacarpal, ST_Tch_thmetacarpal, ST_Tch_palm]
 # Held at these targets at the start of every episode unless the task overrides: the
 # forearm tilted down (ARRx) and moved over the ball (ARTz forward, ARTx sideways) so that

@@ -97,6 +97,25 @@ impl StartControl {
     }
 }
 
+/// What an action's target is kept within.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetRange {
+    /// The actuator's control range.
+    #[default]
+    Control,
+    /// Also the joint's range (its limits, converted to controls the way the episode's
+    /// start controls are): pressing on past a limit does not move a target the
+    /// observation cannot see, so as many `+` as `-` undo it.
+    Joint,
+}
+
+impl TargetRange {
+    fn is_control(&self) -> bool {
+        *self == TargetRange::Control
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Neighbour {
@@ -137,6 +156,8 @@ pub struct HandSpec {
     pub fetch: Option<String>,
     #[serde(default, skip_serializing_if = "StartControl::is_target")]
     pub start_control: StartControl,
+    #[serde(default, skip_serializing_if = "TargetRange::is_control")]
+    pub target_range: TargetRange,
     /// Synergy name -> (actuator -> weight): one action that changes every listed
     /// actuator's target by `weight` steps at once. A finger lists it among its
     /// `actuators` like an actuator.

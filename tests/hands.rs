@@ -449,3 +449,40 @@ fn a_missing_third_party_model_says_how_to_fetch_it() {
         ],
     );
 }
+
+#[test]
+fn adroit_arm_target_stays_within_the_arm_range_so_up_undoes_down() {
+    let hand = adroit();
+    let model = Arc::new(hand.load_model().unwrap());
+    let mut e = GraspEnv::new(
+        &hand,
+        model,
+        &fingers(&["thumb", "index"]),
+        &adroit_task(0.1),
+        1,
+    )
+    .unwrap();
+    let l = e.layout().clone();
+    let mut obs = vec![0.0; l.n_inputs()];
+    e.reset(&mut obs).unwrap();
+    let [down, keep, up] = ["A_ARTy:-", "A_ARTy:0", "A_ARTy:+"].map(|o| l.output_index(o).unwrap());
+    // Far more `-` than the 5 steps to the bottom of ARTy's range (0)...
+    for _ in 0..30 {
+        e.step(&[down], &mut obs).unwrap();
+    }
+    let bottom = qpos(&e, "ARTy");
+    assert!(
+        bottom < 0.03,
+        "at the bottom (fingertips on the table): {bottom}"
+    );
+    // ...then 5 `+` lift the arm 5 steps (10 cm), as if the extra 25 `-` were not there.
+    for _ in 0..5 {
+        e.step(&[up], &mut obs).unwrap();
+    }
+    for _ in 0..40 {
+        e.step(&[keep], &mut obs).unwrap();
+    }
+    let dz = qpos(&e, "ARTy") - bottom;
+    let want = 5.0 * hand.spec.arm_step;
+    assert!((dz - want).abs() < 0.25 * want, "5 up moved {dz} m");
+}

@@ -2,7 +2,7 @@
 use super::placement::{check_arm_axes, rest_height, Placement, Servo};
 use super::task::{GoalWithoutTouch, ObjectSpec, RewardKind, Rising, Shape, Task};
 use super::{Env, EnvError, StepOutcome};
-use crate::hand::{Hand, ObsOptions, StartControl};
+use crate::hand::{Hand, ObsOptions, StartControl, TargetRange};
 use crate::layout::{op_names, op_sign, split_output, Layout};
 use crate::mujoco::{Data, GeomShape, MjError, Model, ObjKind};
 use rand::{Rng, SeedableRng};
@@ -72,6 +72,9 @@ pub struct GraspEnv {
     /// `start_control: hold`: every actuator's start control holds its joint against
     /// gravity (computed at each reset): (actuator, its joint's qpos and dof address, servo).
     hold_start: Option<Vec<(usize, usize, usize, Servo)>>,
+    /// `target_range: joint`: (actuator, its joint's range, servo) for every actuator on a
+    /// limited joint, and the control ranges they give this episode (per actuator).
+    joint_clamp: Option<(Vec<(usize, [f64; 2], Servo)>, Vec<[f64; 2]>)>,
     /// The arm's x/y controls at the episode start (shaking moves them about these).
     arm_xy_home: [f64; 2],
     arm_z_qpos: usize,
@@ -295,6 +298,19 @@ impl GraspEnv {
             controlled,
             start_targets,
             preshape_qpos,
+            joint_clamp: (spec.target_range == TargetRange::Joint).then(|| {
+                let limited = hold
+                    .iter()
+                    .filter_map(|&(a, _, _, servo)| {
+                        let j = m.actuator_joint(a)?;
+                        m.jnt_limited(j).then(|| (a, m.jnt_range(j), servo))
+                    })
+                    .collect();
+                (
+                    limited,
+                    (0..m.nu()).map(|a| m.actuator_ctrlrange(a)).collect(),
+                )
+            }),
             hold_start: (spec.start_control == StartControl::Hold).then_some(hold),
             arm_xy_home: [0.0; 2],
             arm_z_qpos: m.jnt_qposadr(arm_z_joint),
@@ -520,6 +536,23 @@ impl Env for GraspEnv {
                 self.data.set_ctrl(a, servo.hold(q, f).clamp(r[0], r[1]))?;
             }
         }
+        if let Some((limited, ranges)) = &mut self.joint_clamp {
+            // The controls that hold each joint at its limits, with the bias force of the
+            // start pose under `hold` (none otherwise).
+            for &(a, [lo, hi], servo) in limited.iter() {
+                let f = match &self.hold_start {
+                    Some(h) => h
+                        .iter()
+                        .find(|x| x.0 == a)
+                        .map_or(0.0, |x| self.data.qfrc_bias()[x.2]),
+                    None => 0.0,
+                };
+                let (c0, c1) = (servo.hold(lo, f), servo.hold(hi, f));
+                let r = self.data.model().actuator_ctrlrange(a);
+                let (l, h) = (c0.min(c1).max(r[0]), c0.max(c1).min(r[1]));
+                ranges[a] = if l <= h { [l, h] } else { r };
+            }
+        }
         let ctrl = self.data.ctrl();
         self.arm_xy_home = self.arm_xy_act.map(|(a, _)| ctrl[a]);
         // Let the coupled joints and the object settle (0.1 s) before the first observation.
@@ -547,10 +580,12 @@ impl Env for GraspEnv {
             let sign = op_sign(op_names(ops)[a % ops]).expect("valid op");
             for m in &c.members {
                 let cur = self.data.ctrl()[m.actuator];
-                self.data.set_ctrl(
-                    m.actuator,
-                    (cur + sign * m.step).clamp(m.range[0], m.range[1]),
-                )?;
+                let r = match &self.joint_clamp {
+                    Some((_, ranges)) => ranges[m.actuator],
+                    None => m.range,
+                };
+                self.data
+                    .set_ctrl(m.actuator, (cur + sign * m.step).clamp(r[0], r[1]))?;
             }
         }
         if let Some(sh) = &self.task.shaking {
