@@ -28,6 +28,10 @@ struct Member {
     range: [f64; 2],
 }
 
+/// `target_range: joint`: (actuator, its joint's range, servo) for every actuator on a
+/// limited joint, and the control ranges they give this episode (per actuator).
+type JointClamp = (Vec<(usize, [f64; 2], Servo)>, Vec<[f64; 2]>);
+
 /// One action of the Layout (an actuator, or a synergy of several).
 #[derive(Debug, Clone)]
 struct Controlled {
@@ -72,9 +76,8 @@ pub struct GraspEnv {
     /// `start_control: hold`: every actuator's start control holds its joint against
     /// gravity (computed at each reset): (actuator, its joint's qpos and dof address, servo).
     hold_start: Option<Vec<(usize, usize, usize, Servo)>>,
-    /// `target_range: joint`: (actuator, its joint's range, servo) for every actuator on a
-    /// limited joint, and the control ranges they give this episode (per actuator).
-    joint_clamp: Option<(Vec<(usize, [f64; 2], Servo)>, Vec<[f64; 2]>)>,
+    /// `target_range: joint`: see [`JointClamp`].
+    joint_clamp: Option<JointClamp>,
     /// The arm's x/y controls at the episode start (shaking moves them about these).
     arm_xy_home: [f64; 2],
     arm_z_qpos: usize,
