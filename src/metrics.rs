@@ -174,7 +174,7 @@ fn check_episodes(path: &Path, rows: &[Row], n: u64) -> Result<(), CsvError> {
         let missing = seen.iter().filter(|s| !**s).count();
         let last = first + seen[first..].iter().take_while(|s| !**s).count() - 1;
         return Err(bad(format!(
-            "{missing} of the {n} episodes the run recorded have no row (episodes {first}-{last} first)"
+            "{missing} of the {n} episodes the run recorded have no row (the first: episodes {first}-{last})"
         )));
     }
     Ok(())

@@ -102,7 +102,7 @@ fn a_resume_refuses_a_metrics_csv_that_disagrees_with_its_checkpoint() {
         (
             "rows deleted",
             |h, r| format!("{h}\n{}\n", [&r[..5], &r[16..]].concat().join("\n")).into_bytes(),
-            "episodes 5-15 first",
+            "(the first: episodes 5-15)",
         ),
         (
             "a row duplicated",

@@ -116,7 +116,7 @@ fn a_broken_seed_is_named_and_left_out_of_the_curve_everywhere() {
                 .map(|(_, l)| format!("{l}\n"))
                 .collect::<String>()
                 .into_bytes(),
-            "3 of the 8 episodes the run recorded are missing (the first: episode 2)",
+            "3 of the 8 episodes the run recorded have no row (the first: episodes 2-4)",
         ),
         (
             "a row twice",

@@ -236,8 +236,7 @@ impl<'a> Resolver<'a> {
                 ));
             }
         }
-        if let Ok(z) = m.id(crate::mujoco::ObjKind::Joint, &hand.spec.arm.z.joint) {
-            let [lo, hi] = m.jnt_range(z);
+        if let Ok([lo, hi]) = hand.arm_height_range(m) {
             if task.start_height.lo() < lo || task.start_height.hi() > hi {
                 return Err(self.ctx.err(
                     Some(name),
