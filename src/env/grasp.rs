@@ -2,7 +2,7 @@
 use super::task::{GoalWithoutTouch, ObjectSpec, RewardKind, Rising, Shape, Task};
 use super::{Env, EnvError, StepOutcome};
 use crate::hand::placement::{check_arm_axes, rest_height, Placement, Servo};
-use crate::hand::{Hand, ObsOptions, StartControl, TargetRange};
+use crate::hand::{Hand, HandSpec, ObsOptions, StartControl, TargetRange};
 use crate::layout::{op_names, op_sign, split_output, Layout};
 use crate::mujoco::{Data, GeomShape, MjError, Model, ObjKind};
 use rand::{Rng, SeedableRng};
@@ -31,6 +31,14 @@ struct Member {
 /// `target_range: joint`: (actuator, its joint's range, servo) for every actuator on a
 /// limited joint, and the control ranges they give this episode (per actuator).
 type JointClamp = (Vec<(usize, [f64; 2], Servo)>, Vec<[f64; 2]>);
+
+/// An actuator that drives a joint: (actuator, the joint's qpos and dof addresses, its
+/// servo).
+type Hold = (usize, usize, usize, Servo);
+
+/// What an episode starts from: every actuator's target, the preshape's (qpos address,
+/// angle) pairs, and the actuators that drive a joint.
+type StartPose = (Vec<f64>, Vec<(usize, f64)>, Vec<Hold>);
 
 /// One action of the Layout (an actuator, or a synergy of several).
 #[derive(Debug, Clone)]
@@ -75,7 +83,7 @@ pub struct GraspEnv {
     preshape_qpos: Vec<(usize, f64)>,
     /// `start_control: hold`: every actuator's start control holds its joint against
     /// gravity (computed at each reset): (actuator, its joint's qpos and dof address, servo).
-    hold_start: Option<Vec<(usize, usize, usize, Servo)>>,
+    hold_start: Option<Vec<Hold>>,
     /// `target_range: joint`: see [`JointClamp`].
     joint_clamp: Option<JointClamp>,
     /// The arm's x/y controls at the episode start (shaking moves them about these).
@@ -146,63 +154,8 @@ impl GraspEnv {
         let mut data = Data::new(model.clone())?;
         let m = &*model;
 
-        let mut obs_qpos = Vec::new();
-        let mut obs_arm_z = None;
-        let mut obs_touch = Vec::new();
-        let mut obs_affine = Vec::new();
-        // (lo, hi) -> (offset, factor) mapping [lo, hi] onto [0, 1].
-        let unit = |[lo, hi]: [f64; 2]| {
-            if hi > lo {
-                (lo as f32, 1.0 / (hi - lo) as f32)
-            } else {
-                (0.0, 1.0) // an unlimited joint: left raw
-            }
-        };
-        for name in &layout.inputs {
-            if let Some(j) = name.strip_prefix("joint:") {
-                let id = m.id(ObjKind::Joint, j)?;
-                obs_qpos.push(m.jnt_qposadr(id));
-                obs_affine.push(unit(m.jnt_range(id)));
-            } else if name == "arm:z" {
-                let id = m.id(ObjKind::Joint, &spec.arm.z.joint)?;
-                obs_arm_z = Some(m.jnt_qposadr(id));
-                obs_affine.push(unit(m.jnt_range(id)));
-            } else if let Some(s) = name.strip_prefix("touch:") {
-                obs_touch.push(m.sensor_span(m.id(ObjKind::Sensor, s)?).0);
-                let clip = if task.touch.binary {
-                    1.0
-                } else {
-                    task.touch.clip
-                };
-                obs_affine.push(unit([0.0, clip]));
-            }
-        }
-        if !task.scale_inputs {
-            obs_affine.clear(); // raw inputs: write_obs applies nothing
-        }
-        let joint_step = task.joint_step.unwrap_or(spec.joint_step);
-        let arm_step = task.arm_step.unwrap_or(spec.arm_step);
-        let mut controlled = Vec::new();
-        for a in layout.actuators() {
-            let (step, sign) = if a == spec.arm.z.actuator {
-                (arm_step, spec.arm.z.sign)
-            } else {
-                (joint_step, 1.0)
-            };
-            let members = hand
-                .action_members(&a)
-                .into_iter()
-                .map(|(name, weight)| {
-                    let id = m.id(ObjKind::Actuator, &name)?;
-                    Ok(Member {
-                        actuator: id,
-                        step: step * Servo::of(m, id).per_target() * weight * sign,
-                        range: m.actuator_ctrlrange(id),
-                    })
-                })
-                .collect::<Result<Vec<_>, MjError>>()?;
-            controlled.push(Controlled { members });
-        }
+        let obs = Observation::of(m, spec, &layout, task)?;
+        let controlled = controls(hand, m, &layout, task)?;
         let distal = fingers
             .iter()
             .map(|f| {
@@ -210,45 +163,7 @@ impl GraspEnv {
                 Ok(m.sensor_span(m.id(ObjKind::Sensor, s)?).0)
             })
             .collect::<Result<Vec<_>, MjError>>()?;
-
-        let mut preshape = spec.preshape.clone();
-        preshape.extend(task.preshape.iter().map(|(k, v)| (k.clone(), *v)));
-        let mut start_targets = vec![0.0; m.nu()];
-        // Every actuator starts at its joint's reference position, clamped into range.
-        let qpos0 = m.qpos0().to_vec();
-        let mut preshape_qpos = Vec::new();
-        for (j, angle) in &preshape {
-            let jid = m
-                .id(ObjKind::Joint, j)
-                .map_err(|_| BuildError::Task(format!("task.preshape: unknown joint `{j}`")))?;
-            if !angle.is_finite() {
-                return Err(BuildError::Task(format!(
-                    "task.preshape.{j}: not a finite number"
-                )));
-            }
-            preshape_qpos.push((m.jnt_qposadr(jid), *angle));
-        }
-        // The joint each actuator drives (by its transmission) starts at its preshape
-        // angle or its reference position; so does the actuator's target.
-        let mut hold = Vec::new();
-        for (a, target) in start_targets.iter_mut().enumerate() {
-            let r = m.actuator_ctrlrange(a);
-            let joint = m.actuator_joint(a);
-            let v = match joint {
-                Some(j) => {
-                    let name = m.name(ObjKind::Joint, j).unwrap_or_default();
-                    match preshape.get(&name) {
-                        Some(v) => *v,
-                        None => qpos0[m.jnt_qposadr(j)],
-                    }
-                }
-                None => 0.0,
-            };
-            *target = v.clamp(r[0], r[1]);
-            if let Some(j) = joint {
-                hold.push((a, m.jnt_qposadr(j), m.jnt_dofadr(j), Servo::of(m, a)));
-            }
-        }
+        let (start_targets, preshape_qpos, hold) = start_pose(m, spec, task)?;
         let arm_z_joint = m.id(ObjKind::Joint, &spec.arm.z.joint)?;
         let arm_z_sign = spec.arm.z.sign;
         let [zlo, zhi] = hand.arm_height_range(m)?;
@@ -267,53 +182,19 @@ impl GraspEnv {
                 .map(|id| (id, Servo::of(m, id).per_target() * ja.sign))
         });
         let arm_xy_act = [arm_xy_act[0].clone()?, arm_xy_act[1].clone()?];
-        let mut objects = Vec::new();
-        for o in task.object.options() {
-            let (size, density) = match &o {
-                ObjectSpec::Shape(_) => (None, None),
-                ObjectSpec::Sized { size, density, .. } => (size.clone(), *density),
-            };
-            let shape = o.shape();
-            let size = match size {
-                Some(s) => s,
-                None => spec.object_sizes.get(&shape).cloned().ok_or_else(|| {
-                    BuildError::Task(format!(
-                        "task.object: hand `{}` has no default size for {}; give `size:`",
-                        spec.name,
-                        shape.name()
-                    ))
-                })?,
-            };
-            objects.push(ObjectChoice {
-                spec: o.clone(),
-                shape: object_shape(shape, &size),
-                density: density.unwrap_or(spec.object_density),
-            });
-        }
+        let objects = object_choices(spec, task)?;
         let env = GraspEnv {
             task: task.clone(),
             layout,
-            obs_qpos,
-            obs_arm_z,
-            obs_touch,
-            obs_affine,
+            obs_qpos: obs.qpos,
+            obs_arm_z: obs.arm_z,
+            obs_touch: obs.touch,
+            obs_affine: obs.affine,
             distal,
             controlled,
             start_targets,
             preshape_qpos,
-            joint_clamp: (spec.target_range == TargetRange::Joint).then(|| {
-                let limited = hold
-                    .iter()
-                    .filter_map(|&(a, _, _, servo)| {
-                        let j = m.actuator_joint(a)?;
-                        m.jnt_limited(j).then(|| (a, m.jnt_range(j), servo))
-                    })
-                    .collect();
-                (
-                    limited,
-                    (0..m.nu()).map(|a| m.actuator_ctrlrange(a)).collect(),
-                )
-            }),
+            joint_clamp: (spec.target_range == TargetRange::Joint).then(|| joint_clamp(m, &hold)),
             hold_start: (spec.start_control == StartControl::Hold).then_some(hold),
             arm_xy_home: [0.0; 2],
             arm_z_qpos: m.jnt_qposadr(arm_z_joint),
@@ -647,6 +528,185 @@ pub fn output_for(layout: &Layout, actuator: &str, op: &str) -> Option<usize> {
         .outputs
         .iter()
         .position(|o| split_output(o) == Some((actuator, op)))
+}
+
+/// Where each input of the layout is read: joint and arm positions (qpos addresses),
+/// touch sensors, and the affine map onto [0, 1] of `task.scale_inputs`.
+struct Observation {
+    qpos: Vec<usize>,
+    arm_z: Option<usize>,
+    touch: Vec<usize>,
+    affine: Vec<(f32, f32)>,
+}
+
+impl Observation {
+    fn of(m: &Model, spec: &HandSpec, layout: &Layout, task: &Task) -> Result<Self, MjError> {
+        let mut obs_qpos = Vec::new();
+        let mut obs_arm_z = None;
+        let mut obs_touch = Vec::new();
+        let mut obs_affine = Vec::new();
+        // (lo, hi) -> (offset, factor) mapping [lo, hi] onto [0, 1].
+        let unit = |[lo, hi]: [f64; 2]| {
+            if hi > lo {
+                (lo as f32, 1.0 / (hi - lo) as f32)
+            } else {
+                (0.0, 1.0) // an unlimited joint: left raw
+            }
+        };
+        for name in &layout.inputs {
+            if let Some(j) = name.strip_prefix("joint:") {
+                let id = m.id(ObjKind::Joint, j)?;
+                obs_qpos.push(m.jnt_qposadr(id));
+                obs_affine.push(unit(m.jnt_range(id)));
+            } else if name == "arm:z" {
+                let id = m.id(ObjKind::Joint, &spec.arm.z.joint)?;
+                obs_arm_z = Some(m.jnt_qposadr(id));
+                obs_affine.push(unit(m.jnt_range(id)));
+            } else if let Some(s) = name.strip_prefix("touch:") {
+                obs_touch.push(m.sensor_span(m.id(ObjKind::Sensor, s)?).0);
+                let clip = if task.touch.binary {
+                    1.0
+                } else {
+                    task.touch.clip
+                };
+                obs_affine.push(unit([0.0, clip]));
+            }
+        }
+        if !task.scale_inputs {
+            obs_affine.clear(); // raw inputs: write_obs applies nothing
+        }
+        Ok(Observation {
+            qpos: obs_qpos,
+            arm_z: obs_arm_z,
+            touch: obs_touch,
+            affine: obs_affine,
+        })
+    }
+}
+
+/// Each actuator of the layout as the MJCF actuators it moves (a synergy's members), with
+/// the control step of one `+`/`-` op.
+fn controls(
+    hand: &Hand,
+    m: &Model,
+    layout: &Layout,
+    task: &Task,
+) -> Result<Vec<Controlled>, MjError> {
+    let spec = &hand.spec;
+    let joint_step = task.joint_step.unwrap_or(spec.joint_step);
+    let arm_step = task.arm_step.unwrap_or(spec.arm_step);
+    let mut controlled = Vec::new();
+    for a in layout.actuators() {
+        let (step, sign) = if a == spec.arm.z.actuator {
+            (arm_step, spec.arm.z.sign)
+        } else {
+            (joint_step, 1.0)
+        };
+        let members = hand
+            .action_members(&a)
+            .into_iter()
+            .map(|(name, weight)| {
+                let id = m.id(ObjKind::Actuator, &name)?;
+                Ok(Member {
+                    actuator: id,
+                    step: step * Servo::of(m, id).per_target() * weight * sign,
+                    range: m.actuator_ctrlrange(id),
+                })
+            })
+            .collect::<Result<Vec<_>, MjError>>()?;
+        controlled.push(Controlled { members });
+    }
+    Ok(controlled)
+}
+
+/// What each episode starts from: every actuator's target (its joint's preshape angle
+/// or reference position, clamped into range), the preshape's qpos, and the actuators
+/// that drive a joint (for `start_control: hold` and `target_range: joint`).
+fn start_pose(m: &Model, spec: &HandSpec, task: &Task) -> Result<StartPose, BuildError> {
+    let mut preshape = spec.preshape.clone();
+    preshape.extend(task.preshape.iter().map(|(k, v)| (k.clone(), *v)));
+    let mut start_targets = vec![0.0; m.nu()];
+    // Every actuator starts at its joint's reference position, clamped into range.
+    let qpos0 = m.qpos0().to_vec();
+    let mut preshape_qpos = Vec::new();
+    for (j, angle) in &preshape {
+        let jid = m
+            .id(ObjKind::Joint, j)
+            .map_err(|_| BuildError::Task(format!("task.preshape: unknown joint `{j}`")))?;
+        if !angle.is_finite() {
+            return Err(BuildError::Task(format!(
+                "task.preshape.{j}: not a finite number"
+            )));
+        }
+        preshape_qpos.push((m.jnt_qposadr(jid), *angle));
+    }
+    // The joint each actuator drives (by its transmission) starts at its preshape
+    // angle or its reference position; so does the actuator's target.
+    let mut hold = Vec::new();
+    for (a, target) in start_targets.iter_mut().enumerate() {
+        let r = m.actuator_ctrlrange(a);
+        let joint = m.actuator_joint(a);
+        let v = match joint {
+            Some(j) => {
+                let name = m.name(ObjKind::Joint, j).unwrap_or_default();
+                match preshape.get(&name) {
+                    Some(v) => *v,
+                    None => qpos0[m.jnt_qposadr(j)],
+                }
+            }
+            None => 0.0,
+        };
+        *target = v.clamp(r[0], r[1]);
+        if let Some(j) = joint {
+            hold.push((a, m.jnt_qposadr(j), m.jnt_dofadr(j), Servo::of(m, a)));
+        }
+    }
+    Ok((start_targets, preshape_qpos, hold))
+}
+
+/// The objects a task draws from, each with its shape's size (the task's, else the
+/// hand's default) and density.
+fn object_choices(spec: &HandSpec, task: &Task) -> Result<Vec<ObjectChoice>, BuildError> {
+    let mut objects = Vec::new();
+    for o in task.object.options() {
+        let (size, density) = match &o {
+            ObjectSpec::Shape(_) => (None, None),
+            ObjectSpec::Sized { size, density, .. } => (size.clone(), *density),
+        };
+        let shape = o.shape();
+        let size = match size {
+            Some(s) => s,
+            None => spec.object_sizes.get(&shape).cloned().ok_or_else(|| {
+                BuildError::Task(format!(
+                    "task.object: hand `{}` has no default size for {}; give `size:`",
+                    spec.name,
+                    shape.name()
+                ))
+            })?,
+        };
+        objects.push(ObjectChoice {
+            spec: o.clone(),
+            shape: object_shape(shape, &size),
+            density: density.unwrap_or(spec.object_density),
+        });
+    }
+    Ok(objects)
+}
+
+/// `target_range: joint`: the actuators on limited joints with their joint's range and
+/// servo, and every actuator's control range.
+fn joint_clamp(m: &Model, hold: &[Hold]) -> JointClamp {
+    let limited = hold
+        .iter()
+        .filter_map(|&(a, _, _, servo)| {
+            let j = m.actuator_joint(a)?;
+            m.jnt_limited(j).then(|| (a, m.jnt_range(j), servo))
+        })
+        .collect();
+    (
+        limited,
+        (0..m.nu()).map(|a| m.actuator_ctrlrange(a)).collect(),
+    )
 }
 
 /// `n` grasp envs of one hand, fingers and task, sharing one loaded model; each seeded
