@@ -1,6 +1,8 @@
 # E2's random-height task (gripper_sphere.yaml: the sphere from start heights U[0.10,
 # 0.20], from scratch, until 90% over 100 training episodes) with the start height
-# chosen by a learning-progress sampler over five height bins instead of uniformly.
+# chosen over five height bins instead of uniformly: by learning progress
+# (e2_random_height_lp) and by Prioritized Level Replay (e2_random_height_plr), each
+# with its method's published defaults.
 # Compare with gripper_sphere.yaml's e2_random_height_scratch (uniform) and e1_lift +
 # e3_random_height (the hand-made curriculum): docs/results.md, "Automatic curricula inside a stage".
 name: gripper_auto
@@ -23,4 +25,9 @@ stages:
     fingers: [claw_left, claw_right]
     task: {start_height: [0.10, 0.20]}
     sampler: {method: learning_progress, bins: {start_height: 5}}
+    train: {episodes: 1500, until: {success_rate: 0.9, window: 100}}
+  e2_random_height_plr:
+    fingers: [claw_left, claw_right]
+    task: {start_height: [0.10, 0.20]}
+    sampler: {method: plr, bins: {start_height: 5}}
     train: {episodes: 1500, until: {success_rate: 0.9, window: 100}}

@@ -22,6 +22,9 @@ start_control: hold
 # Targets stay within each joint's range: at the bottom of ARTy's range more `-` would
 # wind the arm's target down out of sight of the observation (it sees only ARTy).
 target_range: joint
+# The arm follows a step of its target about 15 agent steps late: the network also sees
+# the arm's target (input `arm:z_target`), not only where the arm is.
+observe_arm_target: true
 other_touch: [ST_Tch_ffmetacarpal, ST_Tch_mfmetacarpal, ST_Tch_rfmetacarpal, ST_Tch_lfmetacarpal, ST_Tch_thmetacarpal, ST_Tch_palm]
 # Held at these targets at the start of every episode unless the task overrides: the
 # forearm tilted down (ARRx) and moved over the ball (ARTz forward, ARTx sideways) so that

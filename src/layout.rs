@@ -4,7 +4,8 @@
 //! outputs by name), the agent (which groups outputs per actuator), checkpoints (which
 //! store the names) and surgery (which inserts/drops entries by name).
 //!
-//! Input names: `joint:<joint>`, `arm:z`, `touch:<sensor>`.
+//! Input names: `joint:<joint>`, `arm:z`, `arm:z_target` (the arm's z control, where the
+//! hand file sets `observe_arm_target`), `touch:<sensor>`.
 //! Output names: `<actuator>:<op>` with op `-`, `0`, `+` (3 ops) or `-`, `+` (2 ops).
 //! All outputs of one actuator are contiguous, in op order.
 use serde::{Deserialize, Serialize};

@@ -487,3 +487,55 @@ fn adroit_arm_target_stays_within_the_arm_range_so_up_undoes_down() {
     let want = 5.0 * hand.spec.arm_step;
     assert!((dz - want).abs() < 0.25 * want, "5 up moved {dz} m");
 }
+
+#[test]
+fn adroit_observes_its_arm_target_which_leads_the_lagging_arm() {
+    let hand = adroit();
+    let model = Arc::new(hand.load_model().unwrap());
+    let mut e = GraspEnv::new(
+        &hand,
+        model,
+        &fingers(&["thumb", "index"]),
+        &adroit_task(0.16),
+        1,
+    )
+    .unwrap();
+    let l = e.layout().clone();
+    let (z, target) = (
+        l.input_index("arm:z").unwrap(),
+        l.input_index("arm:z_target").unwrap(),
+    );
+    assert_eq!(target, z + 1, "arm:z_target follows arm:z: {:?}", l.inputs);
+    let mut obs = vec![0.0; l.n_inputs()];
+    e.reset(&mut obs).unwrap();
+    let act = {
+        let m = e.data().model();
+        m.id(ObjKind::Actuator, &hand.spec.arm.z.actuator).unwrap()
+    };
+    // The input is the arm's control, raw (this task does not scale inputs).
+    assert!((obs[target] as f64 - e.data().ctrl()[act]).abs() < 1e-6);
+    let down = l.output_index("A_ARTy:-").unwrap();
+    let (z0, t0) = (obs[z], obs[target]);
+    e.step(&[down], &mut obs).unwrap();
+    // One `-`: the target drops by a whole step at once (0.4 control units per metre of
+    // ADROIT's arm), while the arm itself has hardly started to move.
+    let dt = t0 - obs[target];
+    let want = (hand.spec.arm_step * Servo::of(e.data().model(), act).per_target()) as f32;
+    assert!((dt - want).abs() < 1e-4, "target moved {dt}, want {want}");
+    assert!(
+        z0 - obs[z] < 0.25 * hand.spec.arm_step as f32,
+        "arm moved {}",
+        z0 - obs[z]
+    );
+    // The MPL and the gripper do not observe it: their layouts are unchanged.
+    for name in ["mpl", "gripper"] {
+        let h = Hand::by_name(name).unwrap();
+        let f: Vec<String> = h.spec.check.fingers.clone();
+        let l = h.layout(&f, &Default::default(), 3).unwrap();
+        assert!(
+            l.input_index("arm:z_target").is_none(),
+            "{name}: {:?}",
+            l.inputs
+        );
+    }
+}

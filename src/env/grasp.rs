@@ -71,6 +71,8 @@ pub struct GraspEnv {
     rng: ChaCha8Rng,
     obs_qpos: Vec<usize>,
     obs_arm_z: Option<usize>,
+    /// `arm:z_target`: the arm's z actuator, whose control is observed.
+    obs_arm_target: Option<usize>,
     obs_touch: Vec<usize>,
     /// Per input `(offset, factor)`: the observation is `(raw - offset) * factor`
     /// (`task.scale_inputs`; empty otherwise, and the inputs stay raw).
@@ -192,6 +194,7 @@ impl GraspEnv {
             layout,
             obs_qpos: obs.qpos,
             obs_arm_z: obs.arm_z,
+            obs_arm_target: obs.arm_target,
             obs_touch: obs.touch,
             obs_affine: obs.affine,
             distal,
@@ -291,6 +294,10 @@ impl GraspEnv {
         }
         if let Some(a) = self.obs_arm_z {
             obs[i] = qpos[a] as f32;
+            i += 1;
+        }
+        if let Some(a) = self.obs_arm_target {
+            obs[i] = self.data.ctrl()[a] as f32;
             i += 1;
         }
         let clip = self.task.touch.clip;
@@ -566,6 +573,7 @@ pub fn output_for(layout: &Layout, actuator: &str, op: &str) -> Option<usize> {
 struct Observation {
     qpos: Vec<usize>,
     arm_z: Option<usize>,
+    arm_target: Option<usize>,
     touch: Vec<usize>,
     affine: Vec<(f32, f32)>,
 }
@@ -574,6 +582,7 @@ impl Observation {
     fn of(m: &Model, spec: &HandSpec, layout: &Layout, task: &Task) -> Result<Self, MjError> {
         let mut obs_qpos = Vec::new();
         let mut obs_arm_z = None;
+        let mut obs_arm_target = None;
         let mut obs_touch = Vec::new();
         let mut obs_affine = Vec::new();
         // (lo, hi) -> (offset, factor) mapping [lo, hi] onto [0, 1].
@@ -593,6 +602,10 @@ impl Observation {
                 let id = m.id(ObjKind::Joint, &spec.arm.z.joint)?;
                 obs_arm_z = Some(m.jnt_qposadr(id));
                 obs_affine.push(unit(m.jnt_range(id)));
+            } else if name == "arm:z_target" {
+                let id = m.id(ObjKind::Actuator, &spec.arm.z.actuator)?;
+                obs_arm_target = Some(id);
+                obs_affine.push(unit(m.actuator_ctrlrange(id)));
             } else if let Some(s) = name.strip_prefix("touch:") {
                 obs_touch.push(m.sensor_span(m.id(ObjKind::Sensor, s)?).0);
                 let clip = if task.touch.binary {
@@ -609,6 +622,7 @@ impl Observation {
         Ok(Observation {
             qpos: obs_qpos,
             arm_z: obs_arm_z,
+            arm_target: obs_arm_target,
             touch: obs_touch,
             affine: obs_affine,
         })

@@ -149,6 +149,9 @@ impl Hand {
                 }
             }
             inputs.push("arm:z".to_string());
+            if self.spec.observe_arm_target {
+                inputs.push("arm:z_target".to_string());
+            }
         }
         for f in &fingers {
             for t in &self.spec.fingers.get(f).expect("resolved").touch {

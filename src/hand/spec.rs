@@ -153,6 +153,11 @@ pub struct HandSpec {
     pub start_control: StartControl,
     #[serde(default, skip_serializing_if = "TargetRange::is_control")]
     pub target_range: TargetRange,
+    /// Also observe the arm's z target (its actuator's control, input `arm:z_target`),
+    /// for an arm whose servo follows a step many agent steps late: the position alone
+    /// does not tell a hand at rest from one passing on its way to its target.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub observe_arm_target: bool,
     /// Synergy name -> (actuator -> weight): one action that changes every listed
     /// actuator's target by `weight` steps at once. A finger lists it among its
     /// `actuators` like an actuator.
