@@ -95,8 +95,9 @@ pub enum Command {
     Compare {
         a: String,
         b: String,
-        /// episodes (to target, lower is better), greedy (best greedy success) or final
-        /// (training success rate at the end).
+        /// episodes (to target, lower is better), total (episodes to target plus every
+        /// episode of the stages its weights descend from: the curriculum's whole cost),
+        /// greedy (best greedy success) or final (training success rate at the end).
         #[arg(long, default_value = "episodes")]
         metric: String,
         /// Seeds for both sides (default: each file's `seeds:`).

@@ -25,6 +25,7 @@ fn stage(name: &str, episodes: &[u64]) -> StageReport {
             final_success_rate: Some(0.95),
             seconds: 1.0,
             steps: 100,
+            lineage_episodes: None,
             curve: Vec::new(),
             curve_excluded: None,
         })

@@ -258,3 +258,88 @@ fn compare_refuses_a_stage_that_never_ran_and_episodes_without_until() {
     );
     assert!(!t.contains("credibly"), "{t}");
 }
+
+#[test]
+fn total_counts_every_episode_of_the_stages_a_stage_descends_from() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("chain.yaml");
+    let text = FILE.replace("name: probe", "name: chain").replace(
+        "  other:\n",
+        "  child:\n    from: one\n    train: {episodes: 8, until: {success_rate: 0.9, window: 5}}\n  grown:\n    graft: {from: child, add: [claw_right]}\n  grandchild:\n    from: grown\n    train: {episodes: 6, until: {success_rate: 0.9, window: 5}}\n  other:\n",
+    );
+    std::fs::write(&file, text).unwrap();
+    let (f, c) = (
+        file.to_str().unwrap().to_string(),
+        dir.path().join("ck").to_str().unwrap().to_string(),
+    );
+    let (code, out) = cli(&[
+        "run",
+        &f,
+        "--checkpoints",
+        &c,
+        "--seeds",
+        "1-3",
+        "--keep-going",
+    ]);
+    assert!(code == 0 || code == 3, "{out}");
+    let values = |side: &str, metric: &str| -> (Vec<f64>, serde_json::Value) {
+        let s = format!("{f}:{side}");
+        let o = format!("{f}:other");
+        let (code, js) = cli(&[
+            "compare",
+            &s,
+            &o,
+            "--metric",
+            metric,
+            "--checkpoints",
+            &c,
+            "--json",
+        ]);
+        assert_eq!(code, 0, "{js}");
+        let v = json(&js);
+        let a = v["a_values"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        (a, v)
+    };
+    // Its own episodes to target, plus the 8 `one` ran (and the graft's none, and the
+    // child's own count for the grandchild).
+    let (own, _) = values("child", "episodes");
+    let (total, v) = values("child", "total");
+    assert_eq!(total, own.iter().map(|e| e + 8.0).collect::<Vec<_>>());
+    let notes = v["notes"].to_string();
+    assert!(
+        notes.contains("chain:child: counting one before it"),
+        "{notes}"
+    );
+    assert!(v["verdict"].as_str().unwrap().contains("in all"), "{v}");
+    let (g_own, _) = values("grandchild", "episodes");
+    let (g_total, v) = values("grandchild", "total");
+    let want: Vec<f64> = g_own.iter().zip(&total).map(|(g, t)| g + t).collect();
+    assert_eq!(g_total, want);
+    assert!(
+        v["notes"]
+            .to_string()
+            .contains("counting one -> child -> grown before it"),
+        "{v}"
+    );
+    // A stage with no parent counts only itself; one with no `until` is refused.
+    assert_eq!(values("other", "total").0, values("other", "episodes").0);
+    let (code, t) = cli(&[
+        "compare",
+        &format!("{f}:one"),
+        &format!("{f}:other"),
+        "--metric",
+        "total",
+        "--checkpoints",
+        &c,
+    ]);
+    assert_eq!(code, 2, "{t}");
+    assert!(
+        t.contains("--metric total: chain:one has no `until`"),
+        "{t}"
+    );
+}

@@ -11,6 +11,9 @@ use std::path::{Path, PathBuf};
 pub enum Metric {
     /// Episodes to target (censored at the budget): lower is better.
     Episodes,
+    /// Episodes to target plus every episode of the stages the stage's weights descend
+    /// from (its lineage): what the whole curriculum up to it cost. Lower is better.
+    Total,
     /// Best greedy evaluation: higher is better.
     Greedy,
     /// The training success rate at the end: higher is better.
@@ -21,13 +24,20 @@ impl Metric {
     pub fn parse(s: &str) -> Result<Metric, String> {
         match s {
             "episodes" => Ok(Metric::Episodes),
+            "total" => Ok(Metric::Total),
             "greedy" => Ok(Metric::Greedy),
             "final" => Ok(Metric::Final),
-            _ => Err(format!("--metric {s}: one of episodes, greedy, final")),
+            _ => Err(format!(
+                "--metric {s}: one of episodes, total, greedy, final"
+            )),
         }
     }
     fn lower_is_better(&self) -> bool {
-        *self == Metric::Episodes
+        matches!(self, Metric::Episodes | Metric::Total)
+    }
+    /// Counts episodes to a target, so needs an `until`.
+    fn needs_target(&self) -> bool {
+        matches!(self, Metric::Episodes | Metric::Total)
     }
     fn values(&self, seeds: &[SeedResult]) -> Vec<f64> {
         seeds
@@ -35,14 +45,28 @@ impl Metric {
             .filter(|r| r.outcome.as_deref() != Some("incomplete"))
             .filter_map(|r| match self {
                 Metric::Episodes => Some(stats::censored(r.reached_at, r.budget)),
+                Metric::Total => r
+                    .lineage_episodes
+                    .map(|l| l as f64 + stats::censored(r.reached_at, r.budget)),
                 Metric::Greedy => r.greedy_success,
                 Metric::Final => r.final_success_rate,
             })
             .collect()
     }
+    fn name(&self) -> &'static str {
+        match self {
+            Metric::Episodes => "episodes",
+            Metric::Total => "total",
+            Metric::Greedy => "greedy",
+            Metric::Final => "final",
+        }
+    }
     fn noun(&self) -> &'static str {
         match self {
             Metric::Episodes => "needs fewer episodes to reach its target than",
+            Metric::Total => {
+                "needs fewer episodes in all (its own to its target and every stage it descends from) than"
+            }
             Metric::Greedy => "has a higher best greedy success than",
             Metric::Final => "ends with a higher training success rate than",
         }
@@ -159,8 +183,8 @@ pub struct Comparison {
 pub enum CompareError {
     #[error("{label}: no run of this stage under {} (run it first, or give --checkpoints the folder it ran in)", root.display())]
     NeverRun { label: String, root: PathBuf },
-    #[error("--metric episodes: {label} has no `until`, so its episodes are its budget, not episodes to a target; compare --metric greedy or final, or give the stage an `until`")]
-    NoTarget { label: String },
+    #[error("--metric {metric}: {label} has no `until`, so its episodes are its budget, not episodes to a target; compare --metric greedy or final, or give the stage an `until`")]
+    NoTarget { label: String, metric: &'static str },
 }
 
 /// Compare stage A with stage B over their seeds on `metric`.
@@ -186,9 +210,10 @@ pub fn compare(
                 root: root.to_path_buf(),
             });
         }
-        if metric == Metric::Episodes && r.seeds.iter().any(|s| !s.has_target) {
+        if metric.needs_target() && r.seeds.iter().any(|s| !s.has_target) {
             return Err(CompareError::NoTarget {
                 label: label.to_string(),
+                metric: metric.name(),
             });
         }
     }
@@ -204,6 +229,31 @@ pub fn compare(
             let n = format!("{l}: {n}");
             if !notes.contains(&n) {
                 notes.push(n);
+            }
+        }
+    }
+    if metric == Metric::Total {
+        for (l, r) in [(a_label, a), (b_label, b)] {
+            let chain = if r.lineage.is_empty() {
+                "no parent stage: its own episodes only".to_string()
+            } else {
+                let mut c = r.lineage.clone();
+                c.reverse();
+                format!("counting {} before it", c.join(" -> "))
+            };
+            notes.push(format!("{l}: {chain}"));
+            let missing: Vec<String> = r
+                .seeds
+                .iter()
+                .filter(|s| s.outcome.as_deref() != Some("incomplete"))
+                .filter(|s| s.lineage_episodes.is_none())
+                .map(|s| s.seed.to_string())
+                .collect();
+            if !missing.is_empty() {
+                notes.push(format!(
+                    "{l}: seeds {} left out: a stage they descend from has no finished run in their folder",
+                    missing.join(", ")
+                ));
             }
         }
     }

@@ -25,6 +25,10 @@ pub struct SeedResult {
     pub final_success_rate: Option<f64>,
     pub seconds: f64,
     pub steps: u64,
+    /// Episodes trained by every stage this one's weights descend from (its lineage:
+    /// parent, grandparent, ...), from this seed's lock; None when one of them has no
+    /// finished entry there. Graft stages count 0.
+    pub lineage_episodes: Option<u64>,
     /// The moving success rate after each episode (metrics.csv order).
     #[serde(skip)]
     pub curve: Vec<f64>,
@@ -83,6 +87,10 @@ pub struct StageReport {
     pub seed_source: Option<String>,
     /// Seeds left out of the curve, and why.
     pub notes: Vec<String>,
+    /// The stages its weights descend from, nearest first (`compare --metric total`
+    /// counts their episodes too).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub lineage: Vec<String>,
 }
 
 /// The seeds of a curriculum: its `seeds:` list or `--seeds`, else its one seed.
@@ -138,6 +146,18 @@ pub fn seed_result(c: &Curriculum, root: &Path, stage: &str) -> anyhow::Result<O
             }
         }
     };
+    let lineage_episodes = c
+        .lineage(stage)
+        .iter()
+        .map(|s| match &s.kind {
+            StageKind::Graft(_) => lock.stages.get(&s.name).map(|_| 0),
+            StageKind::Train { .. } => lock
+                .stages
+                .get(&s.name)
+                .filter(|e| e.outcome != Outcome::Incomplete)
+                .map(|e| e.episodes),
+        })
+        .sum::<Option<u64>>();
     Ok(Some(SeedResult {
         seed: c.seed,
         outcome: Some(e.outcome.name().to_string()),
@@ -149,6 +169,7 @@ pub fn seed_result(c: &Curriculum, root: &Path, stage: &str) -> anyhow::Result<O
         final_success_rate: e.success_rate,
         seconds: e.seconds,
         steps: e.steps,
+        lineage_episodes,
         curve,
         curve_excluded,
     }))
@@ -239,7 +260,11 @@ fn stage_report_over(
             seeds.push(r);
         }
     }
-    Ok(StageReport::of(stage, seeds, seed_source))
+    let mut r = StageReport::of(stage, seeds, seed_source);
+    if let Some(c) = curs.first() {
+        r.lineage = c.lineage(stage).iter().map(|s| s.name.clone()).collect();
+    }
+    Ok(r)
 }
 
 impl StageReport {
@@ -267,6 +292,7 @@ impl StageReport {
             seconds_mean: stats::mean(&secs),
             steps_per_second: steps as f64 / secs.iter().sum::<f64>().max(1e-9),
             seed_source,
+            lineage: Vec::new(),
             notes: seeds
                 .iter()
                 .filter_map(|r| {

@@ -330,6 +330,22 @@ impl Curriculum {
         self.order.iter().map(|&i| &self.stages[i])
     }
 
+    /// The stages `name`'s weights descend from, nearest first: its parent, the
+    /// parent's parent, and so on (graft stages included; `after` is not a lineage).
+    pub fn lineage(&self, name: &str) -> Vec<&Stage> {
+        let mut out: Vec<&Stage> = Vec::new();
+        let mut next = self.stage(name).and_then(|s| s.parent.as_deref());
+        while let Some(p) = next {
+            let Some(st) = self.stage(p) else { break };
+            if out.iter().any(|s| s.name == st.name) {
+                break; // validation refuses cycles; never loop on one
+            }
+            out.push(st);
+            next = st.parent.as_deref();
+        }
+        out
+    }
+
     /// Everything downstream of `name` (not including it).
     pub fn descendants(&self, name: &str) -> BTreeSet<String> {
         let mut out = BTreeSet::new();
