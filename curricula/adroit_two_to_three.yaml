@@ -12,14 +12,12 @@
 # The goal is the ball's centre 15 cm above the table (11.5 cm of lift): ARTy stops at
 # 0.2, so a grasp at the bottom can raise the ball to about 0.19.
 # Learning settings as mpl_two_to_three.yaml (simultaneous mode, Polyak targets, record
-# rising), with three-step returns from E8 on (ADROIT's arm follows a step about 15 agent
-# steps late) and inputs scaled to [0, 1] (`scale_inputs`); episodes of 150 agent steps
-# (the scripted lift takes 53). With one-step returns and raw inputs, seed 1's E8 reached
-# 20-30% success while exploring by episode 900 but its greedy network stayed at 0-10%.
-# Agent steps of 20 ms (`substeps` 10): with 40 ms steps (substeps 20, 75 steps) seed 1's
-# E8 succeeded in 91-98% of training episodes from episode 900 but its greedy network
-# stayed at 60-65% to episode 1350. With these settings seed 1's E8 met its target at
-# episode 550; seed 2's had not by 1450 (70% greedy, climbing).
+# rising), with three-step returns from E8 on, inputs scaled to [0, 1] (`scale_inputs`),
+# episodes of 150 agent steps of 20 ms (the scripted lift takes 53), and exploration that
+# ends at ε 0.1 rather than 0.02: ADROIT's E8 succeeded in most training episodes while ε
+# was 0.2-0.3 and then collapsed to none as ε went to 0.02. The network sees the arm's
+# target as well as its position (the hand file's `observe_arm_target`): ADROIT's arm
+# follows a step about 15 agent steps late. Results per seed: docs/results.md, "ADROIT".
 name: adroit_two_to_three
 hand: adroit
 seed: 1
@@ -46,12 +44,8 @@ stages:
     train: {episodes: 3000, eval: {every: 50, episodes: 20, placement_radius: 0.005}, until: {greedy_success: 0.9}, checkpoint_every: 50}
   e9_random_height:
     from: e8_two_finger
-    # Not met on seed 1 (docs/results.md, ADROIT, "E9: where it fails"): with these
-    # settings E9 peaked at 67.5% greedy (episode 450); with epsilon from 0.5 at 72.5%,
-    # with that and `n_step: 6` at 67.5%, with start heights U[0.09, 0.2] at 72.5% (400).
-    # Every such net lifts from the upper part of its range and fails a band of starts
-    # lower down (0.04-0.08 here, 0.09-0.12 with U[0.09, 0.2]): a fingertip touches the
-    # ball on the way down and the net raises the arm at once with nothing held.
+    # The band of low starts where a fingertip lands on the ball on the way down is
+    # the hardest part of this range (docs/results.md, ADROIT).
     task: {start_height: [0.02, 0.16]}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
     train: {episodes: 2000, eval: {every: 50, episodes: 40}, until: {greedy_success: 0.9}, checkpoint_every: 50}
