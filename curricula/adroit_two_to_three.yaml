@@ -34,7 +34,7 @@ defaults:
     target_tau: 0.005
     learning_starts: 2000
     n_step: 3
-    epsilon: {start: 1.0, end: 0.1, decay: linear, over_episodes: 1500}
+    epsilon: {start: 1.0, end: 0.1, decay: linear, over_episodes: 800}
   task: {object: sphere, start_height: 0.1, goal_height: 0.15, steps: 150, rising: record, scale_inputs: true}
 stages:
   e8_two_finger:
