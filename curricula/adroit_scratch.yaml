@@ -1,4 +1,4 @@
-# Baselines from scratch on ADROIT for the comparisons in docs/results.md (E9 against
+# Baselines from scratch on ADROIT for the comparisons in docs/adroit.md (E9 against
 # scratch): the same defaults as curricula/adroit_two_to_three.yaml, so a stage here
 # differs from its counterpart there only in where it starts (fresh weights, ε from 1.0).
 #

@@ -17,7 +17,7 @@
 # ends at ε 0.1 rather than 0.02: ADROIT's E8 succeeded in most training episodes while ε
 # was 0.2-0.3 and then collapsed to none as ε went to 0.02. The network sees the arm's
 # target as well as its position (the hand file's `observe_arm_target`): ADROIT's arm
-# follows a step about 15 agent steps late. Results per seed: docs/results.md, "ADROIT".
+# follows a step about 15 agent steps late. Results per seed: docs/adroit.md.
 name: adroit_two_to_three
 hand: adroit
 seed: 1
@@ -45,7 +45,7 @@ stages:
   e9_random_height:
     from: e8_two_finger
     # The band of low starts where a fingertip lands on the ball on the way down is
-    # the hardest part of this range (docs/results.md, ADROIT).
+    # the hardest part of this range (docs/adroit.md).
     task: {start_height: [0.02, 0.16]}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}}
     train: {episodes: 2000, eval: {every: 50, episodes: 40}, until: {greedy_success: 0.9}, checkpoint_every: 50}
