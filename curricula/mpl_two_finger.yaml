@@ -4,7 +4,8 @@
 #       and the same task from scratch as a sibling, to compare
 #   E10 new shapes, one per stage: + sphere, + ellipsoid, + cuboid (random per episode)
 #   E11 per-actuator epsilon (arm 0.2, the others 1) as a sibling of E8
-#   E12 the object placed at random on the plane, the radius growing 1 -> 3 -> 5 cm
+#   E12 the object placed at random on the plane, the radius growing 1 -> 3 -> 5 cm,
+#       and 0-5 cm in one stage (learning progress over radius bins, and uniform)
 # Every train stage evaluates greedily every 50 episodes (20 fixed episodes; 40 where
 # the task is random), keeps best.safetensors, stops when the greedy evaluation reaches
 # its target, and its children start from that best network.
@@ -79,6 +80,20 @@ stages:
     task: {placement_radius: 0.05}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
     train: {episodes: 800, eval: {every: 50, episodes: 40}, until: {greedy_success: 0.9}, checkpoint_every: 50}
+  # E12 in one stage from E8, the radius 0-5 cm from the start: the placement distance
+  # chosen by learning progress over five 1 cm bins, and uniformly over the disc as its
+  # control. Each has the manual chain's whole budget (3 x 800) and its 5 cm evaluation.
+  e12_placement_lp:
+    from: e8_cube
+    task: {placement_radius: 0.05}
+    sampler: {method: learning_progress, bins: {placement_radius: 5}}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
+    train: {episodes: 2400, eval: {every: 50, episodes: 40}, until: {greedy_success: 0.9}, checkpoint_every: 50}
+  e12_placement_uniform:
+    from: e8_cube
+    task: {placement_radius: 0.05}
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}}
+    train: {episodes: 2400, eval: {every: 50, episodes: 40}, until: {greedy_success: 0.9}, checkpoint_every: 50}
   # E13/E14 in the study's single-action mode, from E8. `copy` makes the middle finger's
   # Q-values tie with the index finger's and the argmax always picks the index's.
   e13_add_middle:
