@@ -8,6 +8,7 @@ use common::{cli, fingers};
 use curriculum::env::{Env, GraspEnv};
 use curriculum::hand::placement::{Placement, Servo};
 use curriculum::hand::Hand;
+use curriculum::layout::Layout;
 use curriculum::mujoco::{Data, Model, ObjKind};
 use curriculum::task::Task;
 use curriculum::task::{ObjectChoice, ObjectSpec, Shape, ValueOrRange};
@@ -27,6 +28,24 @@ fn adroit_task(start: f64) -> Task {
         steps: 150,
         ..Task::default()
     }
+}
+
+/// ADROIT's thumb + index env on the ball from `start` (seed 1), reset: the env, its
+/// Layout and the first observation.
+fn adroit_pinch(hand: &Hand, start: f64) -> (GraspEnv, Layout, Vec<f32>) {
+    let model = Arc::new(hand.load_model().unwrap());
+    let mut e = GraspEnv::new(
+        hand,
+        model,
+        &fingers(&["thumb", "index"]),
+        &adroit_task(start),
+        1,
+    )
+    .unwrap();
+    let l = e.layout().clone();
+    let mut obs = vec![0.0; l.n_inputs()];
+    e.reset(&mut obs).unwrap();
+    (e, l, obs)
 }
 
 fn qpos(e: &GraspEnv, joint: &str) -> f64 {
@@ -117,19 +136,8 @@ fn adroit_ball_is_placed_on_the_table_by_its_slide_joints() {
 #[test]
 fn adroit_arm_holds_its_start_height_and_steps_by_arm_step() {
     let hand = adroit();
-    let model = Arc::new(hand.load_model().unwrap());
     for start in [0.1, 0.16] {
-        let mut e = GraspEnv::new(
-            &hand,
-            model.clone(),
-            &fingers(&["thumb", "index"]),
-            &adroit_task(start),
-            1,
-        )
-        .unwrap();
-        let l = e.layout().clone();
-        let mut obs = vec![0.0; l.n_inputs()];
-        e.reset(&mut obs).unwrap();
+        let (mut e, l, mut obs) = adroit_pinch(&hand, start);
         let keep = l.output_index("A_ARTy:0").unwrap();
         for _ in 0..25 {
             e.step(&[keep], &mut obs).unwrap();
@@ -160,19 +168,7 @@ fn adroit_arm_holds_its_start_height_and_steps_by_arm_step() {
 
 #[test]
 fn a_synergy_moves_every_actuator_it_lists_and_a_joint_action_only_its_own() {
-    let hand = adroit();
-    let model = Arc::new(hand.load_model().unwrap());
-    let mut e = GraspEnv::new(
-        &hand,
-        model,
-        &fingers(&["thumb", "index"]),
-        &adroit_task(0.15),
-        1,
-    )
-    .unwrap();
-    let l = e.layout().clone();
-    let mut obs = vec![0.0; l.n_inputs()];
-    e.reset(&mut obs).unwrap();
+    let (mut e, l, mut obs) = adroit_pinch(&adroit(), 0.15);
     let ctrl = |e: &GraspEnv, a: &str| {
         let m = e.data().model();
         e.data().ctrl()[m.id(ObjKind::Actuator, a).unwrap()]
@@ -454,18 +450,7 @@ fn a_missing_third_party_model_says_how_to_fetch_it() {
 #[test]
 fn adroit_arm_target_stays_within_the_arm_range_so_up_undoes_down() {
     let hand = adroit();
-    let model = Arc::new(hand.load_model().unwrap());
-    let mut e = GraspEnv::new(
-        &hand,
-        model,
-        &fingers(&["thumb", "index"]),
-        &adroit_task(0.1),
-        1,
-    )
-    .unwrap();
-    let l = e.layout().clone();
-    let mut obs = vec![0.0; l.n_inputs()];
-    e.reset(&mut obs).unwrap();
+    let (mut e, l, mut obs) = adroit_pinch(&hand, 0.1);
     let [down, keep, up] = ["A_ARTy:-", "A_ARTy:0", "A_ARTy:+"].map(|o| l.output_index(o).unwrap());
     // Far more `-` than the 5 steps to the bottom of ARTy's range (0)...
     for _ in 0..30 {
@@ -491,23 +476,12 @@ fn adroit_arm_target_stays_within_the_arm_range_so_up_undoes_down() {
 #[test]
 fn adroit_observes_its_arm_target_which_leads_the_lagging_arm() {
     let hand = adroit();
-    let model = Arc::new(hand.load_model().unwrap());
-    let mut e = GraspEnv::new(
-        &hand,
-        model,
-        &fingers(&["thumb", "index"]),
-        &adroit_task(0.16),
-        1,
-    )
-    .unwrap();
-    let l = e.layout().clone();
+    let (mut e, l, mut obs) = adroit_pinch(&hand, 0.16);
     let (z, target) = (
         l.input_index("arm:z").unwrap(),
         l.input_index("arm:z_target").unwrap(),
     );
     assert_eq!(target, z + 1, "arm:z_target follows arm:z: {:?}", l.inputs);
-    let mut obs = vec![0.0; l.n_inputs()];
-    e.reset(&mut obs).unwrap();
     let act = {
         let m = e.data().model();
         m.id(ObjKind::Actuator, &hand.spec.arm.z.actuator).unwrap()
