@@ -15,3 +15,35 @@ fn shipped_curricula_validate() {
         assert!(n >= at_least, "{sub}: {n} files");
     }
 }
+
+/// An experiment file that starts from a headline stage restates it; the stage must stay
+/// the headline's (the same fingerprint, so the same network), or the comparison is not
+/// of what the file says.
+#[test]
+fn experiment_files_restate_the_headline_stages_they_start_from() {
+    use curriculum::pipeline::{plan::fingerprints, spec::load};
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let fp = |file: &str, stage: &str| {
+        let cur = load(&root.join(file)).unwrap_or_else(|e| panic!("{e}"));
+        fingerprints(&cur)
+            .into_iter()
+            .find(|(name, ..)| name == stage)
+            .unwrap_or_else(|| panic!("{file} has no stage {stage}"))
+            .2
+    };
+    let restated = [
+        ("docs/experiments/mpl_samplers.yaml", "e8_two_finger"),
+        ("docs/experiments/e13_inits.yaml", "e8_two_finger"),
+        ("docs/experiments/e13_inits.yaml", "e9_random_height"),
+        ("docs/experiments/e13_inits.yaml", "e10_shapes"),
+        ("docs/experiments/e13_inits.yaml", "e13_add_middle"),
+        ("docs/experiments/e13_inits.yaml", "e14_three_finger"),
+    ];
+    for (file, stage) in restated {
+        assert_eq!(
+            fp(file, stage),
+            fp("curricula/mpl_two_to_three.yaml", stage),
+            "{file}'s {stage} is no longer the headline's"
+        );
+    }
+}
