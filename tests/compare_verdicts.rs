@@ -69,7 +69,7 @@ fn one_seed_a_side_gives_numbers_but_no_verdict() {
 
 #[test]
 fn five_seeds_that_both_tests_call_better_are_only_suggestive() {
-    // The E11 vs E8 counts of docs/results.md: P = 0.98, exact permutation p = 0.016,
+    // E11 vs E8 on seeds 1-5 (docs/results.md): P = 0.98, exact permutation p = 0.016,
     // BCa lower end about 0.8. Five seeds a side: "suggestive", never "credibly".
     let e8 = [250, 350, 400, 250, 200];
     let e11 = [100, 150, 100, 200, 50];
@@ -83,7 +83,8 @@ fn five_seeds_that_both_tests_call_better_are_only_suggestive() {
     assert_eq!(c.direction.as_deref(), Some("better"));
     assert!(c.verdict.contains("suggestive: better"), "{}", c.verdict);
     assert!(!c.verdict.contains("credibly"), "{}", c.verdict);
-    // The other five seeds of the study: P = 0.42, not distinguishable.
+    // Five other seeds, run on an earlier version of the hand model: P = 0.42, not
+    // distinguishable. So five seeds can point either way.
     let c = cmp(&[200, 100, 300, 250, 100], &[150, 150, 150, 250, 100]);
     assert_eq!(c.strength, Strength::NotDistinguishable, "{}", c.verdict);
 }
@@ -100,6 +101,13 @@ fn ten_seeds_that_both_tests_call_better_or_worse_are_credible() {
     let c = cmp(&slow, &fast);
     assert_eq!(c.direction.as_deref(), Some("worse"));
     assert!(c.verdict.ends_with("credibly worse"), "{}", c.verdict);
+    // E11 vs E8 on seeds 1-10 (docs/results.md): 98 of 100 seed pairs and two ties.
+    let e8 = [250, 350, 400, 250, 200, 250, 400, 300, 300, 350];
+    let e11 = [100, 150, 100, 200, 50, 100, 150, 150, 200, 50];
+    let c = cmp(&e11, &e8);
+    assert!((c.prob_improvement.value - 0.99).abs() < 1e-12);
+    assert_eq!(c.strength, Strength::Credible, "{}", c.verdict);
+    assert!(c.verdict.ends_with("credibly better"), "{}", c.verdict);
 }
 
 #[test]
