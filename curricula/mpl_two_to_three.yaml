@@ -64,10 +64,10 @@ stages:
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 500}, n_step: 3}
     # Scored by the worst shape, 20 episodes each (the objects are taken in turn, each
     # evaluation env a fixed share): 18/20 on every shape is the target.
-    # A 3000-episode budget: with 1500, one seed in eight (seed 6) ended at 80% and still
+    # A 3000-episode budget: with 1500, one seed in eight ended at 80% and still
     # climbing. With 3000 (which also makes prioritised replay's beta rise half as fast,
-    # so every seed trains differently), E10 met its target on seeds 1-6, after 500, 550,
-    # 750, 50, 1000 and 950 episodes (docs/results.md, E10).
+    # so every seed trains differently), E10 met its target on seeds 1-10, after 50 to
+    # 2900 episodes (seed 8: 2900; docs/results.md, E10).
     train: {episodes: 3000, eval: {every: 50, episodes: 80, per_object: true}, until: {greedy_success: 0.9}, checkpoint_every: 50}
   e13_add_middle:
     graft: {from: e10_shapes, add: [middle_finger], init: copy}
@@ -78,8 +78,8 @@ stages:
     # continue`) instead of ending at reward 0, which taught a quick two-finger exit; each
     # fingertip that comes into contact pays a potential-based bonus (`touch_shaping:
     # 1.0`), so a seed that stopped lifting has a reason to explore; and three-step
-    # returns, as E10. With all three, E14 met 90% on seeds 1-6 (50, 100, 550, 850, 50 and
-    # 900 episodes); with `end` and one-step returns on 3 of 5 seeds, and with any two of
+    # returns, as E10. With all three, E14 met 90% on seeds 1-10 (50 to 900 episodes, median
+    # 100); with `end` and one-step returns on 3 of 5 seeds, and with any two of
     # the three on at most 4 of 5 (docs/results.md, E14).
     task: {reward: all_distal_touch, goal_without_touch: continue, touch_shaping: 1.0}
     agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}, n_step: 3}
