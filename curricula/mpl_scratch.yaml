@@ -2,8 +2,8 @@
 # defaults as curricula/mpl_two_to_three.yaml, so a stage here differs from its
 # counterpart there only in where it starts (fresh weights, ε from 1.0).
 #
-#   curriculum run curricula/mpl_scratch.yaml --seeds 1-5 --jobs 2
-#   curriculum compare curricula/mpl_two_to_three.yaml:e9_random_height curricula/mpl_scratch.yaml:e9_random_height_scratch --seeds 1-5
+#   curriculum run curricula/mpl_scratch.yaml --seeds 1-10 --jobs 2
+#   curriculum compare curricula/mpl_two_to_three.yaml:e9_random_height curricula/mpl_scratch.yaml:e9_random_height_scratch --seeds 1-10
 name: mpl_scratch
 hand: mpl
 seed: 1
