@@ -3,7 +3,7 @@
 # mpl_two_to_three.yaml runs it on the MPL, on a hand no one here modelled.
 #   thumb + index lift the ball from a fixed height (E8), then from random heights (E9),
 #   then the four shapes (E10); graft the middle finger onto the trained network (E13,
-#   `copy`: its columns and rows copy the index finger's); the three-finger lift where
+#   `split`: the index finger's weights shared between the two); the three-finger lift where
 #   rising and the goal only count while all three fingertips touch (E14); then hold
 #   under shaking (E15), next to the two-finger network under the same shaking.
 # Each finger closes by one synergy (`index_close` moves FFJ2, FFJ1 and FFJ0 together);
@@ -39,6 +39,10 @@ defaults:
 stages:
   e8_two_finger:
     fingers: [thumb, index]
+    # One ε per actuator (thumb_close, A_FFJ3, index_close, arm), the arm's from 0.2 as in
+    # E11: with one shared ε, E8 met its target on seeds 1, 2 and 5 and collapsed on 3 and 4
+    # (greedy evaluations swinging between 0% and 85%); with this, on all five.
+    agent: {epsilon: {per_actuator: [1.0, 1.0, 1.0, 0.2]}}
     # Evaluated with the ball moved up to 5 mm: on the fixed task every greedy episode is
     # the same trajectory.
     train: {episodes: 3000, eval: {every: 50, episodes: 20, placement_radius: 0.005}, until: {greedy_success: 0.9}, checkpoint_every: 50}
@@ -56,12 +60,17 @@ stages:
     # Scored by the worst shape, 20 episodes each: 18/20 on every shape is the target.
     train: {episodes: 3000, eval: {every: 50, episodes: 80, per_object: true}, until: {greedy_success: 0.9}, checkpoint_every: 50}
   e13_add_middle:
-    graft: {from: e10_shapes, add: [middle_finger], init: copy}
+    # `split` (the middle finger and the index each get half of the index's outgoing
+    # weights): after `copy` the middle finger came down on the ball before the thumb and
+    # index closed on seed 1, and no evaluation to 1500 episodes saw a three-touch lift.
+    graft: {from: e10_shapes, add: [middle_finger], init: split}
   e14_three_finger:
     from: e13_add_middle
     fingers: [thumb, index, middle]
     task: {reward: all_distal_touch, goal_without_touch: continue, touch_shaping: 1.0}
-    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}, n_step: 3}
+    # lr 1e-5: at 5e-5 seed 1's E14 scored 85% at its first evaluation (after 50 episodes)
+    # and then 0-80% at every one to 1100; the grafted network needs a light touch.
+    agent: {replay: {capacity: 100000}, epsilon: {start: 0.2, over_episodes: 300}, n_step: 3, lr: 0.00001}
     train: {episodes: 1500, eval: {every: 50, episodes: 20, placement_radius: 0.005}, until: {greedy_success: 0.9}, checkpoint_every: 50}
   e15_three_finger_shaking:
     from: e14_three_finger
