@@ -3,8 +3,8 @@
 # mpl_two_to_three.yaml runs it on the MPL, on a hand no one here modelled.
 #   thumb + index lift the ball from a fixed height (E8), then from random heights (E9),
 #   then the four shapes (E10); graft the middle finger onto the trained network (E13,
-#   `split`: the index finger's weights shared between the two); the three-finger lift where
-#   rising and the goal only count while all three fingertips touch (E14); then hold
+#   `split`: the index finger's weights shared between the two); the three-finger lift
+#   where rising and the goal only count while all three fingertips touch (E14); then hold
 #   under shaking (E15), next to the two-finger network under the same shaking.
 # Each finger closes by one synergy (`index_close` moves FFJ2, FFJ1 and FFJ0 together);
 # index and middle also have a per-joint action (abduction); the arm moves up and down
