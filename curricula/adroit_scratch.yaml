@@ -25,7 +25,9 @@ defaults:
 stages:
   e9_random_height_scratch:
     # E9 (random start heights over U[0.02, 0.16]) without E8 first: its evaluation and
-    # target are E9's, its budget E8's and E9's together.
+    # target are E9's, its exploration E8's (one ε per actuator, the arm's from 0.2), its
+    # budget 3000 episodes (E8's).
     fingers: [thumb, index]
     task: {start_height: [0.02, 0.16]}
+    agent: {epsilon: {per_actuator: [1.0, 1.0, 1.0, 0.2]}}
     train: {episodes: 3000, eval: {every: 50, episodes: 40}, until: {greedy_success: 0.9}, checkpoint_every: 50}
