@@ -1,6 +1,7 @@
 # Baselines from scratch on ADROIT for the comparisons in docs/adroit.md (E9 against
 # scratch): the same defaults as curricula/adroit_two_to_three.yaml, so a stage here
-# differs from its counterpart there only in where it starts (fresh weights, ε from 1.0).
+# differs from its counterpart there only in where it starts: fresh weights, with E8's
+# exploration.
 #
 #   curriculum run curricula/adroit_scratch.yaml --seeds 1-5
 #   curriculum compare curricula/adroit_two_to_three.yaml:e9_random_height curricula/adroit_scratch.yaml:e9_random_height_scratch --seeds 1-5 --metric total
