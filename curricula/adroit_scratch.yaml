@@ -3,8 +3,8 @@
 # differs from its counterpart there only in where it starts: fresh weights, with E8's
 # exploration.
 #
-#   curriculum run curricula/adroit_scratch.yaml --seeds 1-5
-#   curriculum compare curricula/adroit_two_to_three.yaml:e9_random_height curricula/adroit_scratch.yaml:e9_random_height_scratch --seeds 1-5 --metric total
+#   curriculum run curricula/adroit_scratch.yaml --seeds 1-10
+#   curriculum compare curricula/adroit_two_to_three.yaml:e9_random_height curricula/adroit_scratch.yaml:e9_random_height_scratch --seeds 1-10 --metric total
 name: adroit_scratch
 hand: adroit
 seed: 1
